@@ -381,15 +381,36 @@ class _Job:
         self.source = source
         self.opts = opts
         self.out_path = out_path
-        cc = source.stream.codec_context
         self.tf = correction.transform(source.width, source.height, float(source.pixel_aspect))
         self.correction = correction
         self.color: dict[str, Any] = {"resample_in": "signal"}
         col = opts.color
         ctx = col.context() if (col.linear or col.ocio_config or col.ocio_colorspace) else None
-        # λ keyframes: a GridSchedule gives each frame's grids (else one grid set per job).
         self.schedule: GridSchedule | None = None
         self._pts0: int | None = None
+        self._ctx = ctx
+        self.warper: Any = None  # made by _make_warper, while the decoder starts
+        self.frames = 0
+        self.clocks = {"decode": _StageClock(), "remap": _StageClock(), "encode": _StageClock()}
+        self.skipped: list[tuple[int, int | None]] = []
+        self.warnings: list[str] = []
+        self.streams: list[dict[str, Any]] = []
+        self.enc: EncoderSettings | None = None
+        self._tag_frames_sar = False
+        self.pts_synthesized = 0
+        self._next_pts = 0
+        if not source.chroma_location_known and source.fmt.sub_x * source.fmt.sub_y > 1:
+            self.warnings_note = (f"chroma location not known (ffprobe not found or the stream "
+                                  f"does not say); assumed {source.chroma_location}")
+        else:
+            self.warnings_note = None
+
+    def _make_warper(self) -> None:
+        """Build the grids and the warper; :meth:`run` calls it once the decoder has started,
+        so the grid build overlaps the first frames' decoding."""
+        source, correction, opts, col = self.source, self.correction, self.opts, self.opts.color
+        cc = source.stream.codec_context
+        # λ keyframes: a GridSchedule gives each frame's grids (else one grid set per job).
         grids = None
         if opts.keyframes is not None:
             if col.linear:  # linear light resamples every plane at full resolution
@@ -406,9 +427,9 @@ class _Job:
             from zbvideo.color.resample import LinearFrameWarper
             from zbvideo.color.tags import ColorTags
 
-            self.warper: Any = LinearFrameWarper(
+            self.warper = LinearFrameWarper(
                 source.fmt, self.tf, correction.interp, source.chroma_location,
-                tags=ColorTags.from_av(cc), context=ctx, colorspace=col.ocio_colorspace,
+                tags=ColorTags.from_av(cc), context=self._ctx, colorspace=col.ocio_colorspace,
                 grids=grids)
             self.color = self.warper.describe()
         else:
@@ -420,22 +441,8 @@ class _Job:
                 warper, keys = self.warper, tuple(self.warper.layouts)
                 self.schedule.prepare = lambda gs: warper.prepare_grids(
                     dict(zip(keys, gs, strict=True)))
-        self.frames = 0
-        self.clocks = {"decode": _StageClock(), "remap": _StageClock(), "encode": _StageClock()}
-        self.skipped: list[tuple[int, int | None]] = []
-        self.warnings: list[str] = []
         for note in getattr(self.warper, "assumptions", ()):  # colour tags the stream lacks
             self._warn(note)
-        self.streams: list[dict[str, Any]] = []
-        self.enc: EncoderSettings | None = None
-        self._tag_frames_sar = False
-        self.pts_synthesized = 0
-        self._next_pts = 0
-        if not source.chroma_location_known and source.fmt.sub_x * source.fmt.sub_y > 1:
-            self.warnings_note = (f"chroma location not known (ffprobe not found or the stream "
-                                  f"does not say); assumed {source.chroma_location}")
-        else:
-            self.warnings_note = None
 
     # -- reporting ---------------------------------------------------------------
 
@@ -491,11 +498,13 @@ class _Job:
                                name="zbvideo-decode", daemon=True)
         enc_thread: threading.Thread | None = None
         out: Any = None
-        progress = Progress(s.expected_frames(), quiet=self.opts.quiet)
+        progress: Progress | None = None
         clock = self.clocks["remap"]
         now = time.perf_counter
         try:
             dec.start()
+            self._make_warper()  # its warnings print before the progress bar starts
+            progress = Progress(s.expected_frames(), quiet=self.opts.quiet)
             t_wait = now()
             pending: list[Any] = []  # copied packets demuxed before the first frame
 
@@ -571,7 +580,8 @@ class _Job:
             raise
         finally:
             stop.event.set()
-            progress.close()
+            if progress is not None:
+                progress.close()
             _drain(q_in)
             _drain(q_out)
             dec.join(5)
