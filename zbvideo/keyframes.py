@@ -579,6 +579,46 @@ def _plane_bounds(tf: ViewTransform, layout: PlaneLayout) -> tuple[float, float,
     return lox, hix, loy, hiy
 
 
+def _eq1_lambda_slope(m: NDArray[np.float64], q: NDArray[np.float64], lam: float, R: float,
+                      dk: float) -> NDArray[np.float64]:
+    """Exact λ-derivative of a constant-λ radial profile of Equation 1 (no lens).
+
+    Parameters
+    ----------
+    m : numpy.ndarray of float64, shape (n,)
+        The profile ``M̃_λ(q)`` at ``q`` (NaN where nothing is defined).
+    q : numpy.ndarray of float64, shape (n,)
+        ``(dx/fx)² + (dy/fy)²`` of the output samples (≥ 0).
+    lam : float
+        λ.
+    R : float
+        The camera's corner radius ``tan Θ``.
+    dk : float
+        ``dk/dλ`` of the zoom ``k = zoom / R`` (0 when the framing does not depend on λ).
+
+    Returns
+    -------
+    numpy.ndarray of float64, shape (n,)
+        ``∂M̃_λ(q)/∂λ`` at fixed q (NaN where ``m`` is).
+
+    Notes
+    -----
+    With ``F(r, λ) = λ r/R + (1-λ) t(r)/T`` (Equation 1, ``t = tan(θ/2) = r τ(r)``,
+    ``τ = 1/(√(1+r²) + 1)``, ``T = t(R)``), the plane radius ``r`` of a sample solves
+    ``F(r, λ) = k(λ) √q`` and ``M̃ = r / √q``. Differentiating at fixed q:
+    ``F_r r' + F_λ = k' √q``, so ``M̃' = r'/√q = (k' - F_λ/√q) / F_r`` with
+    ``F_λ = r/R - t/T = r (1/R - τ/T)``, hence ``F_λ/√q = M̃ (1/R - τ/T)``, and
+    ``F_r = λ/R + (1-λ)(1 + t²) / (2 T (1 + r²))`` (:func:`~zbvideo.geometry.projection.
+    drho_dr`). At q = 0 (r = 0, τ = 1/2) this is the limit, finite.
+    """
+    r = m * np.sqrt(q)
+    tau = 1.0 / (np.sqrt(1.0 + r * r) + 1.0)
+    t = r * tau
+    T = R / (math.sqrt(R * R + 1.0) + 1.0)
+    f_r = lam / R + (1.0 - lam) * (1.0 + t * t) / (2.0 * T * (1.0 + r * r))
+    return (dk - m * (1.0 / R - tau / T)) / f_r
+
+
 def _hermite_weights(s: float, h: float) -> tuple[float, float, float, float]:
     """Cubic Hermite basis at ``s ∈ [0, 1]`` on an interval of width ``h``.
 
@@ -829,6 +869,7 @@ class GridSchedule:
         self._k2_const: float | None = None
         self._k2_exact: frozenset[int] = frozenset()
         self._setup: Future[None] | None = None
+        self._k2_at: dict[float, float] = {}  # the set-up's (frames use _k2_uncached)
         self._tf_lock = threading.Lock()
         self.mode = "static"
         self.prefetch = bool(prefetch)
@@ -920,27 +961,91 @@ class GridSchedule:
 
     # -- the 1-D profiles ------------------------------------------------------------------
     def _k2(self, lam: float) -> float:
+        """``k_λ² = (zoom/R)²`` of the transformation at a constant λ (memoized)."""
+        hit = self._k2_at.get(lam)
+        if hit is None:
+            hit = self._k2_at[lam] = self._k2_uncached(lam)
+        return hit
+
+    def _k2_uncached(self, lam: float) -> float:
         tf = self.transform_for(LambdaField.constant(lam))
         return float((tf.zoom / tf.R) ** 2)
 
-    def _profile(self, lam: float, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Exact ``M̃_λ(q) = M_λ(k_λ² q)`` (float64; NaN where the ray is at or past 90°)."""
-        tf = self.transform_for(LambdaField.constant(lam))
-        return _grid.radial_function(tf)(self._k2(lam) * q)
+    def _k2_slope(self, lam: float) -> float:
+        """``d(k_λ²)/dλ``: a second-order difference with step :data:`_LAMBDA_STEP`, one-sided
+        at the ends of [0, 1] (memoized; exactly 0 where k² does not change)."""
+        hit = self._k2_slopes_at.get(lam)
+        if hit is not None:
+            return hit
+        e = _LAMBDA_STEP
+        if lam - e < 0.0:
+            d = -3.0 * self._k2(lam) + 4.0 * self._k2(lam + e) - self._k2(lam + 2 * e)
+        elif lam + e > 1.0:
+            d = 3.0 * self._k2(lam) - 4.0 * self._k2(lam - e) + self._k2(lam - 2 * e)
+        else:
+            d = self._k2(lam + e) - self._k2(lam - e)
+        hit = d / (2 * e)
+        self._k2_slopes_at[lam] = hit
+        return hit
+
+    def _profiles(self, lams: Sequence[float], q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Exact ``M̃_λ(q) = M_λ(k_λ² q)`` at several λ, shape ``(len(lams), q.size)`` (float64;
+        NaN where the ray is at or past 90°).
+
+        Without a lens, one vectorized solve of Equation 1 for all λ (elementwise the same
+        arithmetic as :func:`~zbvideo.geometry.grid.radial_function`, which a radial lens
+        uses, one λ at a time).
+        """
+        tfs = [self.transform_for(LambdaField.constant(lam)) for lam in lams]
+        if not self._eq1:
+            return np.stack([_grid.radial_function(tf)(self._k2(lam) * q)
+                             for lam, tf in zip(lams, tfs, strict=True)])
+        lam = np.asarray(lams, dtype=np.float64)[:, None]
+        k = np.array([tf.zoom / tf.R for tf in tfs])[:, None]
+        k2 = np.array([self._k2(v) for v in lams])[:, None]
+        drho0 = np.array([float(tf._drho0(v)) for tf, v in zip(tfs, lams, strict=True)])[:, None]
+        rho = np.sqrt(k2 * q[None, :])
+        r = tfs[0].plane_radius(rho, lam)  # Equation 1's inverse (the camera's R: any λ's)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(rho > 0, k * r / rho, k / drho0)
+
+    def _lambda_slope(self, lam: float, q: NDArray[np.float64], m: NDArray[np.float64]
+                      ) -> NDArray[np.float64]:
+        """Exact ``∂M̃_λ/∂λ`` (Equation 1, no lens) from the profile ``m = M̃_λ(q)``; see
+        :func:`_eq1_lambda_slope` (``dk/dλ`` from :meth:`_k2_slope`)."""
+        k = math.sqrt(self._k2(lam))
+        return _eq1_lambda_slope(m, q, lam, self._tf0.R, self._k2_slope(lam) / (2.0 * k))
+
+    def _fill(self, lams: Sequence[float], n: int, mid: bool = False) -> None:
+        """Compute the profiles at several λ on a q grid in one batch (see :meth:`_on_grid`)."""
+        todo = [lam for lam in dict.fromkeys(lams) if (lam, n, False, mid) not in self._grid_cache]
+        if not todo:
+            return
+        q = self._grid_q(n, mid)
+        for lam, m in zip(todo, self._profiles(todo, q), strict=True):
+            self._grid_cache[(lam, n, False, mid)] = m
+
+    def _grid_q(self, n: int, mid: bool) -> NDArray[np.float64]:
+        """The points (or midpoints) of the uniform q grid of ``n`` intervals on ``[0, q_hi]``."""
+        q = np.linspace(0.0, self._q_hi, n + 1)
+        return (q[:-1] + q[1:]) / 2.0 if mid else q
 
     def _on_grid(self, lam: float, n: int, slope: bool = False, mid: bool = False
                  ) -> NDArray[np.float64]:
         """``M̃_λ`` (or ``∂M̃/∂λ``) at the points (or the midpoints) of the uniform q grid of
         ``n`` intervals on ``[0, q_hi]`` (memoized).
 
-        The derivative is a second-order difference with step :data:`_LAMBDA_STEP`,
-        one-sided at the ends of [0, 1].
+        The derivative is exact without a lens (:func:`_eq1_lambda_slope`); with a radial
+        lens a second-order difference with step :data:`_LAMBDA_STEP`, one-sided at the
+        ends of [0, 1].
         """
         key = (lam, n, slope, mid)
         hit = self._grid_cache.get(key)
         if hit is not None:
             return hit
-        if slope:
+        if slope and self._eq1:
+            hit = self._lambda_slope(lam, self._grid_q(n, mid), self._on_grid(lam, n, False, mid))
+        elif slope:
             e = _LAMBDA_STEP
 
             def f(x: float) -> NDArray[np.float64]:
@@ -953,8 +1058,8 @@ class GridSchedule:
             else:
                 hit = (f(lam + e) - f(lam - e)) / (2 * e)
         else:
-            q = np.linspace(0.0, self._q_hi, n + 1)
-            hit = self._profile(lam, (q[:-1] + q[1:]) / 2.0 if mid else q)
+            self._fill([lam], n, mid)
+            return self._grid_cache[key]
         self._grid_cache[key] = hit
         return hit
 
@@ -987,6 +1092,7 @@ class GridSchedule:
         that shows something there has no finite map at a node.
         """
         n = _PROFILE_SAMPLES - 1
+        self._fill([a, b] + [a + s * (b - a) for s in _CHECK_AT], n)
         ma, mb = self._on_grid(a, n), self._on_grid(b, n)
         da, db = self._on_grid(a, n, True), self._on_grid(b, n, True)
         worst = 0.0
@@ -1025,6 +1131,8 @@ class GridSchedule:
         f_max = max(cam.fx, cam.fy)
         self._weight = np.sqrt(self._q) * f_max
         self._grid_cache: dict[tuple[float, int, bool, bool], NDArray[np.float64]] = {}
+        self._k2_slopes_at: dict[float, float] = {}
+        self._eq1 = tf.lens is None and tf.profile is None
         target = _NODE_TARGET * self.tolerance_px
         base = sorted(set(self.track.key_values) | {lo, hi})
         nodes = [base[0]]
@@ -1064,17 +1172,8 @@ class GridSchedule:
         k² that is the same at every node (corners framing: ``1/R²`` for every λ) is used
         as it is.
         """
-        e = _LAMBDA_STEP
-        vals, slopes = [], []
-        for lam in self._nodes:
-            vals.append(self._k2(lam))
-            if lam - e < 0.0:
-                d = (-3.0 * self._k2(lam) + 4.0 * self._k2(lam + e) - self._k2(lam + 2 * e))
-            elif lam + e > 1.0:
-                d = 3.0 * self._k2(lam) - 4.0 * self._k2(lam - e) + self._k2(lam - 2 * e)
-            else:
-                d = self._k2(lam + e) - self._k2(lam - e)
-            slopes.append(d / (2 * e))
+        vals = [self._k2(lam) for lam in self._nodes]
+        slopes = [self._k2_slope(lam) for lam in self._nodes]
         self._k2_nodes = tuple(vals)
         self._k2_slopes = tuple(slopes)
         self._k2_const = vals[0] if all(v == vals[0] for v in vals) else None
@@ -1101,7 +1200,7 @@ class GridSchedule:
         if self._k2_const is not None:
             return self._k2_const
         if i in self._k2_exact:
-            return self._k2(lam)
+            return self._k2_uncached(lam)
         return self._k2_blend(lam, i)
 
     def _make_tables(self, q_hi: float, f_max: float) -> None:
@@ -1115,6 +1214,7 @@ class GridSchedule:
         """
         nodes = self._nodes
         exact = set(self._exact_intervals)
+        self._fill(nodes, _PROFILE_SAMPLES - 1, mid=True)  # the first check of every table
         need = []
         for i, lam in enumerate(nodes):
             a, b = nodes[max(i - 1, 0)], nodes[min(i + 1, len(nodes) - 1)]

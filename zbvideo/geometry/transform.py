@@ -240,7 +240,11 @@ class ViewTransform:
         if self.profile is not None:
             rho = self.profile.rho(r)
         else:
-            rho = rho_of_r(r, self.lam(np.arctan2(-y, x)), self.R)
+            # A constant λ needs no directions (the same value, bit for bit: an elementwise
+            # product either way); fit framing evaluates this on 16k boundary samples.
+            lam = (self.lam.values[0] if self.lam.is_constant
+                   else self.lam(np.arctan2(-y, x)))
+            rho = rho_of_r(r, lam, self.R)
         with np.errstate(invalid="ignore", divide="ignore"):
             s = np.where(r > 0, rho / r, 0.0)
         return x * s, y * s

@@ -1,0 +1,109 @@
+"""The mathematics behind the keyframe grids: exact λ-derivatives of the radial profiles."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from zbvideo.geometry.camera import CameraSpec
+from zbvideo.geometry.grid import FULL, radial_function
+from zbvideo.geometry.projection import LambdaField, inverse_r, rho_of_r
+from zbvideo.geometry.transform import Framing, ViewTransform
+from zbvideo.keyframes import GridSchedule, Keyframes, _eq1_lambda_slope
+from zbvideo.settings import Correction
+
+SIZE = (1280, 720)
+RAMP = "[[key]]\ntime = 0.0\nlambda = 0.0\n[[key]]\ntime = 1.96\nlambda = 1.0\n"
+
+
+def _profile(lam: float, k: float, R: float, q: np.ndarray) -> np.ndarray:
+    """M̃ = r/√q with r solving Equation 1, ρ(r) = k √q (k fixed), from the geometry's solver;
+    at q = 0 the limit k/ρ'(0)."""
+    T = R / (math.sqrt(R * R + 1.0) + 1.0)
+    root = np.sqrt(q)
+    r = inverse_r(k * root, lam, R)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(root > 0, r / root, k / (lam / R + (1.0 - lam) / (2.0 * T)))
+
+
+@pytest.mark.parametrize("lam", [0.0, 0.05, 0.37, 0.8, 1.0])
+@pytest.mark.parametrize("dk", [0.0, 0.21, -0.4])
+def test_eq1_lambda_slope_matches_a_finite_difference(lam: float, dk: float) -> None:
+    # k(λ) = k0 + dk·(λ - λ0), the profile differentiated by a fourth-order central difference
+    # (one-sided second-order differences at the ends of [0, 1], looser there).
+    R = math.tan(math.radians(60.0)) * math.hypot(1.0, 9.0 / 16.0)
+    k0 = 1.0 / R * 1.07
+    q = np.linspace(0.0, 0.95 / k0**2, 801)  # ρ ≤ ~0.97: every ray shows, at every λ
+    m = _profile(lam, k0, R, q)
+    got = _eq1_lambda_slope(m, q, lam, R, dk)
+
+    def f(x: float) -> np.ndarray:
+        return _profile(x, k0 + dk * (x - lam), R, q)
+
+    e = 1e-3
+    if 2 * e <= lam <= 1.0 - 2 * e:
+        want = (-f(lam + 2 * e) + 8 * f(lam + e) - 8 * f(lam - e) + f(lam - 2 * e)) / (12 * e)
+        tol = 1e-8
+    else:
+        e = 1e-5
+        sgn = 1.0 if lam < 0.5 else -1.0
+        want = sgn * (-3.0 * f(lam) + 4.0 * f(lam + sgn * e) - f(lam + 2 * sgn * e)) / (2 * e)
+        tol = 1e-6
+    assert np.all(np.isfinite(got))
+    assert np.max(np.abs(got - want)) <= tol * max(1.0, float(np.max(np.abs(want))))
+    # q = 0 is the limit: M̃(0) = k/ρ'(0), whose derivative is known in closed form.
+    T = R / (math.sqrt(R * R + 1.0) + 1.0)
+    d0 = lam / R + (1.0 - lam) / (2.0 * T)
+    assert got[0] == pytest.approx(dk / d0 - k0 * (1.0 / R - 1.0 / (2.0 * T)) / d0**2, rel=1e-12)
+
+
+@pytest.mark.parametrize(("framing", "hfov"), [(Framing.CORNERS, 120.0), (Framing.FIT, 120.0),
+                                              (Framing.FIT, 150.0), (Framing.HFOV, 150.0)])
+def test_node_slopes_match_differences_of_exact_profiles(framing: Framing, hfov: float) -> None:
+    # The schedule's exact ∂M̃/∂λ (zoom changing with λ under fit and hfov framing) against
+    # central differences of the geometry's exact profiles, where rays show (ρ ≤ 1).
+    corr = Correction(camera=CameraSpec(hfov=hfov), framing=framing)
+
+    def tf_for(field: LambdaField) -> ViewTransform:
+        return replace(corr, lam=field).transform(*SIZE)
+
+    s = GridSchedule(Keyframes.parse(RAMP, "k.toml").track(), tf_for, (FULL,), prefetch=False)
+    assert s._eq1
+    n = 2048
+    q = s._grid_q(n, False)
+    e = 1e-4
+    for lam in (0.1, 0.3, 0.55, 0.9):
+        got = s._on_grid(lam, n, True)
+
+        def exact(x: float, q: np.ndarray = q) -> np.ndarray:
+            tf = tf_for(LambdaField.constant(x))
+            return radial_function(tf)((tf.zoom / tf.R) ** 2 * q)
+
+        want = (exact(lam + e) - exact(lam - e)) / (2 * e)
+        tf = tf_for(LambdaField.constant(lam))
+        shows = q * (tf.zoom / tf.R) ** 2 <= 1.0
+        scale = float(np.max(np.abs(want[shows])))
+        assert np.max(np.abs(got[shows] - want[shows])) <= 1e-6 * max(scale, 1.0)
+
+
+@pytest.mark.parametrize("framing", [Framing.FIT, Framing.HFOV, Framing.CORNERS])
+def test_constant_lambda_forward_map_is_the_per_direction_formula_bit_for_bit(
+        framing: Framing) -> None:
+    # ViewTransform skips the directions (arctan2) when λ is constant: the zoom of fit and hfov
+    # framing and the forward map must be what λ(φ) evaluated per sample gives, exactly.
+    corr = Correction(camera=CameraSpec(hfov=130.0), framing=framing)
+    for lam in (0.0, 0.35, 1.0):
+        tf = replace(corr, lam=LambdaField.constant(lam)).transform(*SIZE)
+        cam = tf.camera
+        u, v = np.meshgrid(np.linspace(-0.5, cam.width - 0.5, 97),
+                           np.linspace(-0.5, cam.height - 0.5, 55))
+        x, y = (u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy
+        r = np.hypot(x, y)
+        rho = rho_of_r(r, tf.lam(np.arctan2(-y, x)), tf.R)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sc = np.where(r > 0, rho / r, 0.0)
+        px, py = tf._forward_plane(x, y)
+        assert np.array_equal(px, x * sc) and np.array_equal(py, y * sc)
