@@ -169,10 +169,18 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
                              "--interp", "linear", "--quiet"],
         "a_ffmpeg": [ffmpeg, "-nostdin", "-v", "error", "-y", "-i", str(hd), "-c:v", "libx264",
                      "-crf", "20", "-preset", "veryfast", str(work / "out_ff.mp4")],
+        # Not a goal either: the decode + encode of the *corrected* picture alone, no
+        # remap (a transcode of zbvideo's own output). Warped content costs x264 more
+        # than the input does, so this is the floor any remapping tool starts from.
+        "a_floor": [ffmpeg, "-nostdin", "-v", "error", "-y", "-i", str(work / "out_zb.mp4"),
+                    "-c:v", "libx264", "-crf", "20", "-preset", "veryfast",
+                    str(work / "out_floor.mp4")],
         "b_zbvideo": [*zb, "correct", str(uhd), "--null", "--interp", "linear", "--hfov",
                       str(HFOV), "--lambda", "0", "--quiet"],
         "b_ffmpeg": [ffmpeg, "-nostdin", "-v", "error", "-i", str(uhd), "-vf", v360, "-f",
                      "null", "-"],
+        # The decode both sides of (b) pay: ffmpeg decoding the 4K clip, nothing else.
+        "b_decode": [ffmpeg, "-nostdin", "-v", "error", "-i", str(uhd), "-f", "null", "-"],
     }
     cmds = {k: v for k, v in cmds.items() if k.startswith("startup") or k[0] in parts}
     runs: dict[str, list[Run]] = {k: [] for k in cmds}
@@ -186,6 +194,8 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
     return {
         "results": res,
         "ratio_a_zbvideo_over_ffmpeg": _ratio(res, "a_zbvideo", "a_ffmpeg"),
+        "ratio_a_linear_over_ffmpeg": _ratio(res, "a_zbvideo_linear", "a_ffmpeg"),
+        "ratio_a_floor_over_ffmpeg": _ratio(res, "a_floor", "a_ffmpeg"),
         "speedup_b_ffmpeg_over_zbvideo": _ratio(res, "b_ffmpeg", "b_zbvideo"),
         "frames": {"1080p": args.frames_1080, "4k": args.frames_4k},
         "v360": v360,
@@ -245,14 +255,22 @@ def markdown(r: dict[str, object]) -> str:
             "a_zbvideo"),
         row("(a, for reference) the same with --interp linear", "a_zbvideo_linear"),
         row("(a) ffmpeg -c:v libx264 -crf 20 -preset veryfast (transcode only)", "a_ffmpeg"),
+        row("(a, floor) ffmpeg transcode of zbvideo's output: the corrected picture's "
+            "decode + encode, no remap", "a_floor"),
         row(f"(b) zbvideo correct 4K --null --interp linear, {fr['4k']} frames", "b_zbvideo"),
         row("(b) ffmpeg -vf v360=flat→sg interp=line -f null", "b_ffmpeg"),
+        row("(b, shared) ffmpeg decode only, -f null", "b_decode"),
     ]
     lines = [x for x in rows if x is not None] + [""]
     if ra is not None:
         a, a_lo, a_hi, cpu_a = ra  # type: ignore[misc]
         lines.append(f"- (a) zbvideo / ffmpeg time: **{a:.2f}×** (range {a_lo:.2f}–{a_hi:.2f}; "
                      f"CPU time {cpu_a:.2f}×); goal ≤ 1.25×.")
+        for key, label in (("ratio_a_linear_over_ffmpeg", "with --interp linear"),
+                           ("ratio_a_floor_over_ffmpeg", "floor (no remap at all)")):
+            if r.get(key) is not None:
+                x, lo, hi, cpu = r[key]  # type: ignore[misc, index]
+                lines.append(f"  - {label}: {x:.2f}× (range {lo:.2f}–{hi:.2f}; CPU {cpu:.2f}×)")
     if rb is not None:
         b, b_lo, b_hi, cpu_b = rb  # type: ignore[misc]
         bz = res["b_zbvideo"]  # type: ignore[index]
