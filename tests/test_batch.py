@@ -177,6 +177,17 @@ def test_killed_worker_leaves_no_output_and_the_rerun_completes_it(tmp_path: Pat
     ('[[job]]\ninput = "shoot/c*.mp4"\noutput = "x.mp4"\n', r"'output' names one file"),
     ('[[job]]\nhfov = 100\n', r"#1: 'input' must be given"),
     ('workers = 0\n[[job]]\ninput = "shoot/c0.mp4"\n', r"workers = 0 must be"),
+    ('[[job]]\ninput = "shoot/c0.mp4"\non_corrupt = "ignore"\n',
+     r"#1: 'on_corrupt' = 'ignore' is not one of abort, skip"),
+    ('[[job]]\ninput = "shoot/c0.mp4"\nsize = "big"\n',
+     r"#1: 'size': size 'big' is not WxH in pixels .*e\.g\. size = \"1920x1080\""),
+    ('[[job]]\ninput = "shoot/c0.mp4"\ncrop = "0,0,-4,4"\n', r"#1: 'crop': crop .* W,H > 0"),
+    ('[[job]]\ninput = "shoot/c0.mp4"\nfloat_maps = "yes"\n',
+     r"#1: 'float_maps' must be true or false"),
+    ('[[job]]\ninput = "shoot/c0.mp4"\nocio_config = "none.ocio"\n',
+     r"#1: 'ocio_config' 'none.ocio' is not a file"),
+    ('[[job]]\ninput = "shoot/c0.mp4"\non_corupt = "skip"\n',
+     r"unknown key 'on_corupt'; did you mean 'on_corrupt'"),
 ])
 def test_job_errors_name_file_job_and_key(shoot: Path, extra: str, pattern: str) -> None:
     (shoot / "bad.toml").write_text('output_dir = "out"\n' + extra)
@@ -192,6 +203,34 @@ def test_job_errors_exit_2_one_line_nothing_written(shoot: Path, extra: str) -> 
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr
     assert r.stderr.startswith("zbvideo: error: ") and "bad.toml: [[job]] #1: " in r.stderr
     assert not (shoot / "out").exists() and not (shoot / "x.mp4").exists()
+
+
+def test_job_options_do_what_the_correct_flags_do(shoot: Path) -> None:
+    """The rest of ``correct``'s flags as job keys: a batch job and ``zbvideo correct`` with
+    the same settings write the same frames (framemd5), the corrupt input included when
+    the job drops its damaged frame (``on_corrupt = "skip"``)."""
+    (shoot / "opts.toml").write_text(
+        'output_dir = "opts"\n[[job]]\ninput = "shoot/broken.mp4"\nhfov = 110\n'
+        'lambda = 0.5\ncodec = "ffv1"\nsize = "40x24"\npix_fmt = "yuv444p"\n'
+        'on_corrupt = "skip"\nchroma_location = "center"\ncopy_streams = false\n')
+    r = batch("opts.toml", "--json", cwd=shoot)
+    assert r.returncode == 0, r.stderr
+    out = shoot / "opts" / "broken.mkv"
+    cli = subprocess.run(
+        [*ZBVIDEO, "correct", "shoot/broken.mp4", "-o", "cli.mkv", "--hfov", "110",
+         "--lambda", "0.5", "--codec", "ffv1", "--size", "40x24", "--pix-fmt", "yuv444p",
+         "--on-corrupt", "skip", "--chroma-location", "center", "--no-copy-streams",
+         "--json"], cwd=shoot, capture_output=True, text=True, timeout=120, check=False)
+    assert cli.returncode == 0, cli.stderr
+    assert json.loads(cli.stdout)["frames_skipped"] >= 1  # the damaged frame was dropped
+    batch_md5 = frame_checksums(out).md5s()
+    assert batch_md5 == frame_checksums(shoot / "cli.mkv").md5s() and len(batch_md5) >= 4
+    # The options are part of the settings' fingerprint: another option, another output.
+    plan = load_jobs(shoot / "opts.toml")
+    (shoot / "opts2.toml").write_text((shoot / "opts.toml").read_text()
+                                      .replace('"center"', '"left"'))
+    assert load_jobs(shoot / "opts2.toml").tasks[0].fingerprint != plan.tasks[0].fingerprint
+    assert plan.tasks[0].settings["size"] == "40x24"
 
 
 def test_output_dir_is_required_and_unknown_top_keys_are_named(shoot: Path) -> None:

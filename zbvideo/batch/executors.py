@@ -45,16 +45,24 @@ def run_task(task: Task) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     try:
+        from zbvideo.color.options import ColorOptions
+        from zbvideo.geometry.transform import Crop
         from zbvideo.io.checksum import frame_checksums
         from zbvideo.io.probe import is_still_image
         from zbvideo.presets import correction_from_settings
+        from zbvideo.settings import parse_size
 
         s = task.settings
-        corr = correction_from_settings(s)
+        corr = correction_from_settings(
+            s, out_size=parse_size(s["size"]) if "size" in s else None,
+            crop=Crop.parse(s["crop"]) if "crop" in s else None)
         if s.get("lens"):
             from zbvideo.io.calibration import load_calibration
 
             corr = replace(corr, lens=load_calibration(s["lens"], s.get("lens_model")))
+        color = ColorOptions(resample_in=s.get("resample_in", "signal"),
+                             ocio_config=s.get("ocio_config"),
+                             ocio_colorspace=s.get("ocio_colorspace"))
         src = Path(task.input)
         if is_still_image(src):
             if s.get("keyframes"):
@@ -62,7 +70,7 @@ def run_task(task: Task) -> dict[str, Any]:
                                            "picture")
             from zbvideo.stills import correct_still_file
 
-            correct_still_file(src, task.output, corr, overwrite=True)
+            correct_still_file(src, task.output, corr, overwrite=True, color=color)
             frames = 1
         else:
             from zbvideo.keyframes import Keyframes
@@ -71,7 +79,11 @@ def run_task(task: Task) -> dict[str, Any]:
             kf = Keyframes.load(s["keyframes"]) if s.get("keyframes") else None
             opts = VideoOptions(codec=s.get("codec"), crf=s.get("crf"),
                                 encoder_preset=s.get("encoder_preset"), quiet=True,
-                                overwrite=True, keyframes=kf)
+                                overwrite=True, keyframes=kf, pix_fmt=s.get("pix_fmt"),
+                                on_corrupt=s.get("on_corrupt", "abort"),
+                                chroma_location=s.get("chroma_location"),
+                                float_maps=s.get("float_maps", False),
+                                copy_streams=s.get("copy_streams", True), color=color)
             frames = correct_video(src, task.output, corr, opts)["frames"]
         try:
             md5 = frame_checksums(task.output).md5s()

@@ -9,6 +9,9 @@ A job file (TOML)::
     input = "shoot/*.mp4"         # a path or a glob, relative to the job file
     preset = "gopro-hero9-wide"   # optional; any setting below overrides it
     lambda = 0.2                  # and hfov, keyframes, codec, crf ... (presets.SETTINGS)
+    on_corrupt = "skip"           # and the rest of correct's flags (OPTIONS): size, crop,
+                                  # pix_fmt, chroma_location, float_maps, copy_streams,
+                                  # resample_in, ocio_config, ocio_colorspace
 
 Each input's output is ``output_dir/<input stem><ext>`` (or the job's
 ``output``, a path inside ``output_dir``, for a single input), with the input's
@@ -30,17 +33,19 @@ import glob
 import hashlib
 import json
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import zbvideo
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
-from zbvideo.errors import ConfigError, ZbVideoError
+from zbvideo.errors import ConfigError, InvalidArgumentError, ZbVideoError
 from zbvideo.presets import check_settings, load_preset, merge_settings
 
 __all__ = [
     "MANIFEST_NAME",
+    "OPTIONS",
     "BatchPlan",
     "Manifest",
     "Task",
@@ -54,6 +59,70 @@ MANIFEST_NAME = ".zbvideo-batch.json"
 _TOP = ("output_dir", "workers", "job")
 _JOB = ("input", "output", "preset")
 _PATH_SETTINGS = ("keyframes", "lens")
+
+
+def _opt_string(value: object, where: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError(f"{where} must be a non-empty string, not {value!r}")
+    return value
+
+
+def _opt_bool(value: object, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where} must be true or false, not {value!r}")
+    return value
+
+
+def _opt_choice(*names: str) -> Callable[[object, str], str]:
+    def check(value: object, where: str) -> str:
+        if value not in names:
+            raise ConfigError(f"{where} = {value!r} is not one of {', '.join(names)}")
+        return str(value)
+
+    return check
+
+
+def _opt_parsed(parse: Callable[[str], object], example: str) -> Callable[[object, str], str]:
+    """A string in the command line's form, checked by the flag's own parser."""
+    def check(value: object, where: str) -> str:
+        text = _opt_string(value, where)
+        try:
+            parse(text)
+        except InvalidArgumentError as exc:
+            raise ConfigError(f"{where}: {exc} (e.g. {example})") from None
+        return text
+
+    return check
+
+
+def _parse_crop(text: str) -> object:
+    from zbvideo.geometry.transform import Crop
+
+    return Crop.parse(text)
+
+
+def _parse_size(text: str) -> object:
+    from zbvideo.settings import parse_size
+
+    return parse_size(text)
+
+
+#: Job keys for the rest of ``zbvideo correct``'s flags (not preset settings: they
+#: describe a job's output, not a camera), in the flags' own forms. Stills take
+#: ``size``, ``crop`` and the colour keys; the others apply to video.
+OPTIONS: dict[str, Callable[[object, str], Any]] = {
+    "size": _opt_parsed(_parse_size, 'size = "1920x1080"'),
+    "crop": _opt_parsed(_parse_crop, 'crop = "0,0,1920,1080"'),
+    "pix_fmt": _opt_string,
+    "on_corrupt": _opt_choice("abort", "skip"),
+    "chroma_location": _opt_choice("left", "center", "topleft", "top", "bottomleft",
+                                   "bottom"),
+    "float_maps": _opt_bool,
+    "copy_streams": _opt_bool,
+    "resample_in": _opt_choice("signal", "linear"),
+    "ocio_config": _opt_string,
+    "ocio_colorspace": _opt_string,
+}
 _STILL_EXT = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp", ".exr"}
 #: codec → (extensions that can hold it, the extension to use otherwise).
 _CONTAINERS: dict[str, tuple[frozenset[str], str]] = {
@@ -139,7 +208,8 @@ def _file_digest(path: str) -> str:
 def _fingerprint(settings: dict[str, Any]) -> str:
     doc = {k: (v if isinstance(v, int | float | str | None) else repr(v))
            for k, v in sorted(settings.items())}
-    doc["_files"] = {k: _file_digest(settings[k]) for k in _PATH_SETTINGS if k in settings}
+    doc["_files"] = {k: _file_digest(settings[k]) for k in (*_PATH_SETTINGS, "ocio_config")
+                     if k in settings and not settings[k].startswith("ocio://")}
     doc["_zbvideo"] = zbvideo.__version__
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
@@ -221,7 +291,7 @@ def load_jobs(path: str | Path) -> BatchPlan:
 def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]:
     from zbvideo.presets import SETTINGS
 
-    allowed = (*_JOB, *SETTINGS)
+    allowed = (*_JOB, *SETTINGS, *OPTIONS)
     for k in job:
         if k not in allowed:
             raise unknown_key(k, allowed, where)
@@ -245,7 +315,16 @@ def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]
             preset = load_preset(name).settings
         except ZbVideoError as exc:
             raise ConfigError(f"{where}: {exc}") from None
-    return merge_settings(explicit, preset)
+    options = {k: OPTIONS[k](v, f"{where}: {k!r}") for k, v in job.items() if k in OPTIONS}
+    cfg = options.get("ocio_config")
+    if cfg is not None and not cfg.startswith("ocio://"):
+        p = Path(cfg).expanduser()
+        p = p if p.is_absolute() else base / p
+        if not p.is_file():
+            raise ConfigError(f"{where}: 'ocio_config' {cfg!r} is not a file ({p}); give an "
+                              "OCIO config file or an ocio:// name")
+        options["ocio_config"] = str(p)
+    return {**merge_settings(explicit, preset), **options}
 
 
 class Manifest:
