@@ -107,3 +107,28 @@ def test_constant_lambda_forward_map_is_the_per_direction_formula_bit_for_bit(
             sc = np.where(r > 0, rho / r, 0.0)
         px, py = tf._forward_plane(x, y)
         assert np.array_equal(px, x * sc) and np.array_equal(py, y * sc)
+
+
+@pytest.mark.parametrize("principal", [None, (600.0, 300.0)])
+def test_fit_zoom_from_the_cached_boundary_is_the_direct_search(
+        principal: tuple[float, float] | None) -> None:
+    # Fit framing reads its boundary samples (and their radii) from a per-camera cache: the
+    # zoom must be what sampling the boundary afresh and mapping it gives, bit for bit.
+    from zbvideo.geometry.transform import _FIT_SAMPLES
+
+    corr = Correction(camera=CameraSpec(hfov=140.0, principal=principal), framing=Framing.FIT)
+    for lam in (0.0, 0.2, 0.9):
+        tf = replace(corr, lam=LambdaField.constant(lam)).transform(*SIZE)
+        (left, top), (right, _), (_, bottom), _ = tf.camera.corners_xy()
+        s = np.linspace(0.0, 1.0, _FIT_SAMPLES)
+        bx = np.concatenate([left + (right - left) * s, np.full_like(s, right),
+                             right - (right - left) * s, np.full_like(s, left)])
+        by = np.concatenate([np.full_like(s, top), top + (bottom - top) * s,
+                             np.full_like(s, bottom), bottom - (bottom - top) * s])
+        r = np.hypot(bx, by)
+        rho = rho_of_r(r, np.full(r.shape, lam), tf.R)
+        px, py = bx * (rho / r), by * (rho / r)
+        R = tf.R
+        want = max(R * px[px > 0].max() / right, R * px[px < 0].min() / left,
+                   R * py[py > 0].max() / bottom, R * py[py < 0].min() / top)
+        assert tf.zoom == float(want)

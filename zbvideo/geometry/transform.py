@@ -30,6 +30,7 @@ corner, so the framings are unchanged. Perspective pictures only (no lens).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -117,6 +118,29 @@ class Crop:
                 f"--crop {text!r} is not X,Y,W,H in pixels (e.g. 100,50,640,480)"
             ) from None
         return cls(x, y, w, h)
+
+
+@functools.lru_cache(maxsize=16)
+def _fit_boundary(cam: Camera) -> tuple[F64, F64, F64]:
+    """The input's boundary samples of fit framing and their plane radii (made once per camera:
+    a λ keyframe schedule makes a fit transformation at ~100 λ).
+
+    Returns
+    -------
+    x, y, r : numpy.ndarray of float64, shape (4 · _FIT_SAMPLES,)
+        Points along the four picture edges (pixel edges, focal units, clockwise from the
+        top-left corner) and ``np.hypot(x, y)``; read-only.
+    """
+    (left, top), (right, _), (_, bottom), _ = cam.corners_xy()
+    s = np.linspace(0.0, 1.0, _FIT_SAMPLES)
+    bx = np.concatenate([left + (right - left) * s, np.full_like(s, right),
+                         right - (right - left) * s, np.full_like(s, left)])
+    by = np.concatenate([np.full_like(s, top), top + (bottom - top) * s,
+                         np.full_like(s, bottom), bottom - (bottom - top) * s])
+    br = np.hypot(bx, by)
+    for a in (bx, by, br):
+        a.setflags(write=False)
+    return bx, by, br
 
 
 @dataclass(frozen=True)
@@ -232,11 +256,15 @@ class ViewTransform:
         assert self.out_size is not None
         return self.out_size[1]
 
-    def _forward_plane(self, x: F64, y: F64) -> tuple[F64, F64]:
-        """Plane point ``(x, y)`` (focal units, y down) → picture vector ``ρ⃗`` (ρ(R)=1)."""
+    def _forward_plane(self, x: F64, y: F64, r: F64 | None = None) -> tuple[F64, F64]:
+        """Plane point ``(x, y)`` (focal units, y down) → picture vector ``ρ⃗`` (ρ(R)=1).
+
+        ``r``, if given, is ``np.hypot(x, y)`` (made once for points used again).
+        """
         if self.lens is not None:
             return self._forward_plane_lens(x, y)
-        r = np.hypot(x, y)
+        if r is None:
+            r = np.hypot(x, y)
         if self.profile is not None:
             rho = self.profile.rho(r)
         else:
@@ -273,12 +301,8 @@ class ViewTransform:
             # ρ⃗ = zoom·c/R must put each edge image on the canvas edge c = edge.
             return float(max(R * px[0] / right, R * px[1] / left))
         # FIT: every boundary point's image must stay inside the canvas rectangle.
-        s = np.linspace(0.0, 1.0, _FIT_SAMPLES)
-        bx = np.concatenate([left + (right - left) * s, np.full_like(s, right),
-                             right - (right - left) * s, np.full_like(s, left)])
-        by = np.concatenate([np.full_like(s, top), top + (bottom - top) * s,
-                             np.full_like(s, bottom), bottom - (bottom - top) * s])
-        px, py = self._forward_plane(bx, by)
+        bx, by, br = _fit_boundary(cam)
+        px, py = self._forward_plane(bx, by, br)
         need = [R * px[px > 0].max() / right, R * px[px < 0].min() / left,
                 R * py[py > 0].max() / bottom, R * py[py < 0].min() / top]
         return float(max(need))
