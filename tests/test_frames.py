@@ -79,17 +79,45 @@ def test_plane_view_shares_memory_with_odd_sizes(w: int, h: int, name: str) -> N
 
 @pytest.mark.parametrize("name", ["yuv420p", "yuv422p10le", "yuv444p12le", "gray10le",
                                   "gbrp", "rgb24", "rgba", "yuva420p"])
-@pytest.mark.parametrize("interp", [Interp.NEAREST, Interp.LINEAR, Interp.CUBIC])
-def test_identity_transform_is_exact(name: str, interp: Interp) -> None:
+@pytest.mark.parametrize("interp", list(Interp))
+@pytest.mark.parametrize("float_maps", [False, True])
+def test_identity_transform_is_exact(name: str, interp: Interp, float_maps: bool) -> None:
     # λ = 1 with corners framing is the identity map (transform.py), and every
-    # grid position is an integer: any kernel returns the samples unchanged.
+    # grid position is an integer: any kernel returns the samples unchanged. The
+    # warper sees it in the fixed-point maps and copies the planes; cv2.remap through
+    # the very same maps gives the same samples, so the copy changes no frame of any
+    # kernel. (Float maps carry float rounding, e.g. 3.6e-15 for x = 0: they may be
+    # remapped, still exactly.)
+    import cv2
+
     w, h = 38, 26
     src = _random_frame(name, w, h, seed=3)
-    warper = FrameWarper(frame_format(name), _transform(w, h, 1.0), interp)
+    fmt = frame_format(name)
+    warper = FrameWarper(fmt, _transform(w, h, 1.0), interp, float_maps=float_maps)
+    if not float_maps:
+        assert warper.copied_planes == len(fmt.planes)
     out = warper.warp(src)
     assert out.format.name == name and (out.width, out.height) == (w, h)
     for a, b in zip(_planes(src), _planes(out), strict=True):
         np.testing.assert_array_equal(a, b)
+    for job in warper._jobs:
+        sv = plane_view(src, job.spec, w, h)
+        remapped = cv2.remap(np.ascontiguousarray(sv), job.map1, job.map2, warper._flag,
+                             borderMode=cv2.BORDER_REPLICATE)
+        np.testing.assert_array_equal(remapped.reshape(sv.shape), sv)
+
+
+@pytest.mark.parametrize("lam, size", [(0.9, None), (0.0, None), (1.0, (40, 26))])
+def test_only_identity_maps_are_copied(lam: float, size: tuple[int, int] | None) -> None:
+    # Near the identity (λ = 0.9 moves samples near the margins by up to 0.27 px here),
+    # or the identity picture at another size: remapped, not copied. (A map within
+    # 1/64 px of the identity everywhere rounds to it in fixed point, and is copied:
+    # the remap would return the same samples.)
+    w, h = 38, 26
+    tf = Correction(camera=CameraSpec(hfov=100.0), lam=LambdaField.constant(lam),
+                    out_size=size).transform(w, h)
+    warper = FrameWarper(frame_format("yuv420p"), tf, Interp.CUBIC)
+    assert warper.copied_planes == 0
 
 
 def test_grids_built_once_per_layout() -> None:

@@ -249,6 +249,46 @@ class _PlaneJob:
     map2: NDArray | None  # fixed-point fractions (None for nearest), or float32 y
     invalid: NDArray[np.bool_] | None  # (h, w) or (h, w, C) mask of samples to fill
     fill: NDArray | None  # fill value broadcastable to the plane
+    copy: bool = False  # the maps are the identity: the plane is copied, not remapped
+
+
+def _is_identity(map1: NDArray, map2: NDArray | None, src_shape: tuple[int, int]) -> bool:
+    """True when the maps take every output pixel from the same input pixel, exactly.
+
+    Fixed-point maps: positions on the pixel lattice and every fraction 0; float maps:
+    ``map_x == x`` and ``map_y == y`` exactly. Every kernel's weights at a whole pixel
+    are 1 there and 0 elsewhere, so the remap is then a copy of the plane (the tests
+    check that the two are bit-identical for each kernel and sample type).
+
+    Parameters
+    ----------
+    map1 : numpy.ndarray, shape (h, w, 2) int16 or (h, w) float32
+        Fixed-point positions (CV_16SC2), or float32 x.
+    map2 : numpy.ndarray or None, shape (h, w), uint16 or float32
+        Fixed-point fraction indices (None for nearest), or float32 y.
+    src_shape : tuple of int
+        ``(h, w)`` of the input plane.
+    """
+    h, w = map1.shape[:2]
+    if (h, w) != src_shape:
+        return False
+    mid = h // 2  # a cheap first look at one row rejects almost every real grid
+    fixed = map1.dtype == np.int16
+    xs = np.arange(w, dtype=map1.dtype)
+    if fixed:
+        if map2 is not None and (np.any(map2[mid]) or np.any(map2)):
+            return False
+        if not (np.array_equal(map1[mid, :, 0], xs) and np.all(map1[mid, :, 1] == mid)):
+            return False
+        return bool(np.array_equal(map1[..., 0], np.broadcast_to(xs, (h, w)))
+                    and np.array_equal(map1[..., 1], np.broadcast_to(
+                        np.arange(h, dtype=np.int16)[:, None], (h, w))))
+    assert map2 is not None
+    if not (np.array_equal(map1[mid], xs) and np.all(map2[mid] == mid)):
+        return False
+    return bool(np.array_equal(map1, np.broadcast_to(xs, (h, w)))
+                and np.array_equal(map2, np.broadcast_to(
+                    np.arange(h, dtype=np.float32)[:, None], (h, w))))
 
 
 @dataclass(frozen=True, eq=False)
@@ -388,8 +428,15 @@ class FrameWarper:
                     fill = fill.reshape(())
                 else:
                     invalid = np.repeat(invalid[:, :, None], spec.channels, axis=2)
-            jobs.append(_PlaneJob(spec, m1, m2, invalid, fill))
+            src_shape = (-(-self.in_height // spec.sub_y), -(-self.in_width // spec.sub_x))
+            copy = invalid is None and _is_identity(m1, m2, src_shape)
+            jobs.append(_PlaneJob(spec, m1, m2, invalid, fill, copy))
         return PreparedGrids(tuple(jobs), self)
+
+    @property
+    def copied_planes(self) -> int:
+        """Planes the current grids copy instead of remapping (identity maps)."""
+        return sum(job.copy for job in self._jobs)
 
     def set_grids(self, grids: Mapping[tuple[int, int], RemapGrid | FixedGrid] | PreparedGrids
                   ) -> None:
@@ -420,6 +467,9 @@ class FrameWarper:
             spec = job.spec
             sv = plane_view(src, spec, self.in_width, self.in_height)
             dv = plane_view(dst, spec, self.out_width, self.out_height)
+            if job.copy:  # identity maps (e.g. λ = 1 with corner framing): same samples
+                np.copyto(dv, sv)
+                continue
             out = cv2.remap(sv, job.map1, job.map2, self._flag, dst=dv,
                             borderMode=cv2.BORDER_REPLICATE)
             if out is not dv and not np.shares_memory(out, dv):  # pragma: no cover
