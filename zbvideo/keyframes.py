@@ -664,6 +664,7 @@ class _Lattice:
         self.layout = layout
         self.shape = (H, W)
         self._minus_one: NDArray[np.float32] | None = None
+        self._nan_part: NDArray[np.float32] | None = None
         # q per sample, for the mask of samples beyond ρ = 1 (k² q > 1) at a frame's λ.
         self.q = (qx[None, :] + qy[:, None]).astype(np.float32)
         self.q_max = float(qx.max() + qy.max())
@@ -734,16 +735,19 @@ class _Lattice:
             np.multiply(md, ay, out=dy[r0:r1])
         return out
 
-    def unfold_mask(self, ok: NDArray[np.uint8]) -> None:
-        """Mirror a mask computed on :attr:`quarter` to the whole plane (in place)."""
+    def unfold_mask(self, ok: NDArray[np.uint8], r0: int = 0, r1: int | None = None) -> None:
+        """Mirror a mask computed on rows ``r0:r1`` of :attr:`quarter` (default: all of it)
+        to the rest of the plane (in place)."""
         import cv2
 
         H, W = self.shape
         Hq, Wq = self.quarter
+        r1 = Hq if r1 is None else r1
         if self.sym_x and W > Wq:
-            cv2.flip(ok[:Hq, : W - Wq], 1, dst=ok[:Hq, Wq:])
-        if self.sym_y and H > Hq:
-            cv2.flip(ok[: H - Hq], 0, dst=ok[Hq:])
+            cv2.flip(ok[r0:r1, : W - Wq], 1, dst=ok[r0:r1, Wq:])
+        e = min(r1, H - Hq)  # rows below e have no mirror (the middle row of an odd height)
+        if self.sym_y and e > r0:
+            cv2.flip(ok[r0:e], 0, dst=ok[H - e: H - r0])
 
     @property
     def minus_one(self) -> NDArray[np.float32]:
@@ -752,27 +756,44 @@ class _Lattice:
             self._minus_one = np.full(self.shape, -1.0, dtype=np.float32)
         return self._minus_one
 
-    def unfold(self, mx: NDArray[np.float32], my: NDArray[np.float32]) -> None:
-        """Fill the mirrored parts of full-plane maps from their computed part (in place).
+    @property
+    def nan_part(self) -> NDArray[np.float32]:
+        """NaN over :attr:`quarter`, made once (marks samples that show nothing there)."""
+        if self._nan_part is None:
+            self._nan_part = np.full(self.quarter, np.nan, dtype=np.float32)
+        return self._nan_part
+
+    def mirror_rows(self, r0: int, r1: int) -> slice | None:
+        """The rows that rows ``r0:r1`` of :attr:`quarter` mirror to along y (None: none)."""
+        H, Hq = self.shape[0], self.quarter[0]
+        e = min(r1, H - Hq)
+        return slice(H - e, H - r0) if self.sym_y and e > r0 else None
+
+    def unfold(self, mx: NDArray[np.float32], my: NDArray[np.float32], r0: int = 0,
+               r1: int | None = None) -> None:
+        """Fill the mirrored parts of full-plane maps from rows ``r0:r1`` of their computed
+        part (default: all of it), in place.
 
         A sample mirrored through the principal point along x has source
         ``x' = 2 c_x - x`` and the same y (and likewise along y).
         """
         import cv2
 
-        H, W = self.shape
+        W = self.shape[1]
         Hq, Wq = self.quarter
+        r1 = Hq if r1 is None else r1
         if self.sym_x and W > Wq:
             r = W - Wq
-            cv2.flip(mx[:Hq, :r], 1, dst=mx[:Hq, Wq:])
-            v = mx[:Hq, Wq:]
+            cv2.flip(mx[r0:r1, :r], 1, dst=mx[r0:r1, Wq:])
+            v = mx[r0:r1, Wq:]
             cv2.addWeighted(v, -1.0, v, 0.0, 2.0 * float(self.cx), dst=v)
-            cv2.flip(my[:Hq, :r], 1, dst=my[:Hq, Wq:])
-        if self.sym_y and H > Hq:
-            r = H - Hq
-            cv2.flip(mx[:r], 0, dst=mx[Hq:])
-            cv2.flip(my[:r], 0, dst=my[Hq:])
-            v = my[Hq:]
+            cv2.flip(my[r0:r1, :r], 1, dst=my[r0:r1, Wq:])
+        dst = self.mirror_rows(r0, r1)
+        if dst is not None:
+            e = dst.stop - dst.start + r0
+            cv2.flip(mx[r0:e], 0, dst=mx[dst])
+            cv2.flip(my[r0:e], 0, dst=my[dst])
+            v = my[dst]
             cv2.addWeighted(v, -1.0, v, 0.0, 2.0 * float(self.cy), dst=v)
 
 
@@ -870,6 +891,8 @@ class GridSchedule:
         self._k2_exact: frozenset[int] = frozenset()
         self._setup: Future[None] | None = None
         self._k2_at: dict[float, float] = {}  # the set-up's (frames use _k2_uncached)
+        self._zoom_at: dict[float, float] = {}
+        self._eq1 = False  # Equation 1 without a lens (set by the set-up)
         self._tf_lock = threading.Lock()
         self.mode = "static"
         self.prefetch = bool(prefetch)
@@ -964,12 +987,31 @@ class GridSchedule:
         """``k_λ² = (zoom/R)²`` of the transformation at a constant λ (memoized)."""
         hit = self._k2_at.get(lam)
         if hit is None:
-            hit = self._k2_at[lam] = self._k2_uncached(lam)
+            self._fill_k2([lam])
+            hit = self._k2_at[lam]
         return hit
 
+    def _fill_k2(self, lams: Sequence[float]) -> None:
+        """Memoize the zoom and ``k_λ²`` at several λ: without a lens one vectorized search of
+        the framing for all (:meth:`ViewTransform.zoom_at`, bit for bit each λ's own zoom),
+        else each λ's transformation."""
+        todo = [float(v) for v in dict.fromkeys(lams) if float(v) not in self._k2_at]
+        if not todo:
+            return
+        if self._eq1:
+            zooms = self._tf0.zoom_at(todo).tolist()
+        else:
+            zooms = [self.transform_for(LambdaField.constant(v)).zoom for v in todo]
+        R = self._tf0.R
+        for v, z in zip(todo, zooms, strict=True):
+            self._zoom_at[v] = z
+            self._k2_at[v] = float((z / R) ** 2)
+
     def _k2_uncached(self, lam: float) -> float:
-        tf = self.transform_for(LambdaField.constant(lam))
-        return float((tf.zoom / tf.R) ** 2)
+        """``k_λ²`` of one frame's λ (not memoized)."""
+        z = (self._tf0.zoom_at([lam])[0] if self._eq1
+             else self.transform_for(LambdaField.constant(lam)).zoom)
+        return float((z / self._tf0.R) ** 2)
 
     def _k2_slope(self, lam: float) -> float:
         """``d(k_λ²)/dλ``: a second-order difference with step :data:`_LAMBDA_STEP`, one-sided
@@ -978,6 +1020,7 @@ class GridSchedule:
         if hit is not None:
             return hit
         e = _LAMBDA_STEP
+        self._fill_k2([lam + j * e for j in (-2, -1, 0, 1, 2) if 0.0 <= lam + j * e <= 1.0])
         if lam - e < 0.0:
             d = -3.0 * self._k2(lam) + 4.0 * self._k2(lam + e) - self._k2(lam + 2 * e)
         elif lam + e > 1.0:
@@ -996,16 +1039,17 @@ class GridSchedule:
         arithmetic as :func:`~zbvideo.geometry.grid.radial_function`, which a radial lens
         uses, one λ at a time).
         """
-        tfs = [self.transform_for(LambdaField.constant(lam)) for lam in lams]
         if not self._eq1:
-            return np.stack([_grid.radial_function(tf)(self._k2(lam) * q)
-                             for lam, tf in zip(lams, tfs, strict=True)])
+            return np.stack([_grid.radial_function(self.transform_for(LambdaField.constant(v)))(
+                self._k2(v) * q) for v in lams])
+        self._fill_k2(lams)
+        tf = self._tf0  # Equation 1 and its inverse depend on the camera only (and on λ)
         lam = np.asarray(lams, dtype=np.float64)[:, None]
-        k = np.array([tf.zoom / tf.R for tf in tfs])[:, None]
+        k = np.array([self._zoom_at[v] / tf.R for v in lams])[:, None]
         k2 = np.array([self._k2(v) for v in lams])[:, None]
-        drho0 = np.array([float(tf._drho0(v)) for tf, v in zip(tfs, lams, strict=True)])[:, None]
+        drho0 = tf._drho0(lam)
         rho = np.sqrt(k2 * q[None, :])
-        r = tfs[0].plane_radius(rho, lam)  # Equation 1's inverse (the camera's R: any λ's)
+        r = tf.plane_radius(rho, lam)
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(rho > 0, k * r / rho, k / drho0)
 
@@ -1122,8 +1166,10 @@ class GridSchedule:
             q_max = max(q_max, float(np.max(((p - cam.cx) / cam.fx) ** 2)
                                      + np.max(((q - cam.cy) / cam.fy) ** 2)))
         lo, hi = self.track.value_range
+        self._eq1 = tf.lens is None and tf.profile is None
         # Samples beyond ρ = 1 at every λ of the clip never show anything: the node tables
         # stop a little past the largest q that shows something at some λ (NaN beyond).
+        self._fill_k2(np.linspace(lo, hi, 65).tolist())
         k2_min = min(self._k2(float(v)) for v in np.linspace(lo, hi, 65))
         q_hi = max(min(q_max, _Q_MARGIN / k2_min), 1e-300)
         self._q_hi = q_hi
@@ -1132,7 +1178,6 @@ class GridSchedule:
         self._weight = np.sqrt(self._q) * f_max
         self._grid_cache: dict[tuple[float, int, bool, bool], NDArray[np.float64]] = {}
         self._k2_slopes_at: dict[float, float] = {}
-        self._eq1 = tf.lens is None and tf.profile is None
         target = _NODE_TARGET * self.tolerance_px
         base = sorted(set(self.track.key_values) | {lo, hi})
         nodes = [base[0]]
@@ -1218,6 +1263,7 @@ class GridSchedule:
         need = []
         for i, lam in enumerate(nodes):
             a, b = nodes[max(i - 1, 0)], nodes[min(i + 1, len(nodes) - 1)]
+            self._fill_k2(np.linspace(a, b, 9).tolist())
             q_rel = min(q_hi, _Q_MARGIN / min(self._k2(float(v)) for v in np.linspace(a, b, 9)))
             spacing = max(lam - a, b - lam)
             n = _PROFILE_SAMPLES - 1
@@ -1305,37 +1351,63 @@ class GridSchedule:
             mx = np.empty(lat.shape, dtype=np.float32)
             my = np.empty(lat.shape, dtype=np.float32)
             Hq, Wq = lat.quarter
-            # Row bands that stay in cache across the three passes (memory-bound otherwise).
+            valid = None
+            beyond = lat.q_max > q_lim
+            masked = near_edge or beyond
+            lox, hix, loy, hiy = lat.bounds
+            ok = np.empty(lat.shape, dtype=np.uint8) if masked else None
+            banded_mask = masked and lat.mask_mirrors
+            shown = 0
+            # Row bands of the computed part, each blended, masked and mirrored while it is
+            # in cache (memory-bound otherwise: about ten passes over the planes).
             rows = max(8, _BLEND_BAND // max(Wq, 1))
             for r0 in range(0, Hq, rows):
-                sl = slice(r0, min(Hq, r0 + rows))
+                r1 = min(Hq, r0 + rows)
+                sl = slice(r0, r1)
                 for c, m in ((0, mx[sl, :Wq]), (1, my[sl, :Wq])):  # values, then derivatives
                     cv2.addWeighted(ma[c][sl], w0, mb[c][sl], w1, 0.0, dst=m)
                     cv2.scaleAdd(ma[c + 2][sl], v0, m, dst=m)
                     cv2.scaleAdd(mb[c + 2][sl], v1, m, dst=m)
-            valid = None
-            beyond = lat.q_max > q_lim
-            masked = near_edge or beyond
-            if not (masked and lat.mask_mirrors):
-                lat.unfold(mx, my)
-            if masked:  # the valid source range depends on the camera only
-                lox, hix, loy, hiy = lat.bounds
-                ok = np.empty(lat.shape, dtype=np.uint8)
+                if not banded_mask:
+                    lat.unfold(mx, my, r0, r1)
+                    continue
                 # With bounds symmetric about the principal point the mask mirrors too.
-                Hm, Wm = lat.quarter if lat.mask_mirrors else lat.shape
-                part = ok[:Hm, :Wm]
-                cv2.inRange(mx[:Hm, :Wm], lox, hix, dst=part)  # NaN fails every comparison
-                cv2.bitwise_and(part, cv2.inRange(my[:Hm, :Wm], loy, hiy), dst=part)
+                assert ok is not None
+                part = ok[sl, :Wq]
+                cv2.inRange(mx[sl, :Wq], lox, hix, dst=part)  # NaN fails every comparison
+                cv2.bitwise_and(part, cv2.inRange(my[sl, :Wq], loy, hiy), dst=part)
                 if beyond:
-                    cv2.bitwise_and(part, cv2.inRange(lat.q[:Hm, :Wm], -1.0, q_lim), dst=part)
-                if lat.mask_mirrors:
-                    lat.unfold(mx, my)
-                    lat.unfold_mask(ok)
+                    cv2.bitwise_and(part, cv2.inRange(lat.q[sl, :Wq], -1.0, q_lim), dst=part)
+                n_ok = cv2.countNonZero(part)
+                shown += n_ok
+                if n_ok < part.size:
+                    # NaN where nothing shows: mirrored NaN stays NaN (2c - NaN), then every
+                    # NaN of these rows and their mirror becomes -1.
+                    bad = cv2.bitwise_not(part)
+                    cv2.copyTo(lat.nan_part[sl], bad, dst=mx[sl, :Wq])
+                    cv2.copyTo(lat.nan_part[sl], bad, dst=my[sl, :Wq])
+                lat.unfold(mx, my, r0, r1)
+                if n_ok < part.size:
+                    mirror = lat.mirror_rows(r0, r1)
+                    for rs in (sl,) if mirror is None else (sl, mirror):
+                        cv2.patchNaNs(mx[rs], -1.0)
+                        cv2.patchNaNs(my[rs], -1.0)
+                lat.unfold_mask(ok, r0, r1)
+            if banded_mask and shown < Hq * Wq:
+                assert ok is not None
+                valid = cv2.bitwise_and(ok, 1).view(np.bool_)  # 0/1 bytes: a bool array
+                valid.setflags(write=False)
+            elif masked and not banded_mask:  # the valid source range depends on the camera
+                assert ok is not None
+                cv2.inRange(mx, lox, hix, dst=ok)  # NaN fails every comparison
+                cv2.bitwise_and(ok, cv2.inRange(my, loy, hiy), dst=ok)
+                if beyond:
+                    cv2.bitwise_and(ok, cv2.inRange(lat.q, -1.0, q_lim), dst=ok)
                 if cv2.countNonZero(ok) < ok.size:
                     bad = cv2.bitwise_not(ok)
                     cv2.copyTo(lat.minus_one, bad, dst=mx)  # -1 where nothing shows
                     cv2.copyTo(lat.minus_one, bad, dst=my)
-                    valid = cv2.bitwise_and(ok, 1).view(np.bool_)  # 0/1 bytes: a bool array
+                    valid = cv2.bitwise_and(ok, 1).view(np.bool_)
                     valid.setflags(write=False)
             mx.setflags(write=False)
             my.setflags(write=False)

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 from typing import TYPE_CHECKING
 
@@ -467,6 +467,49 @@ class ViewTransform:
         p = cam.cx + cam.fx * px * self.R / self.zoom
         q = cam.cy + cam.fy * py * self.R / self.zoom
         return self.output_coords(p, q)
+
+    def zoom_at(self, lams: ArrayLike) -> F64:
+        """The zoom this transformation's framing gives at each of several constant λ.
+
+        Parameters
+        ----------
+        lams : array_like of float, shape (n,)
+            Constant λ values, each valid for the camera.
+
+        Returns
+        -------
+        numpy.ndarray of float64, shape (n,)
+            ``replace(self, lam=LambdaField.constant(λ)).zoom`` for each λ, bit for bit;
+            fit framing without a lens or profile is evaluated for all λ at once (one
+            boundary search costs about 0.4 ms at 720p otherwise).
+        """
+        lams = np.asarray(lams, dtype=np.float64).reshape(-1)
+        if self.framing is Framing.CORNERS:
+            return np.full(lams.shape, 1.0 / self.zoom_scale)
+        if self.framing is not Framing.FIT or self.lens is not None or self.profile is not None:
+            return np.array([replace(self, lam=LambdaField.constant(float(v))).zoom
+                             for v in lams])
+        cam = self.camera
+        (left, top), (right, _), (_, bottom), _ = cam.corners_xy()
+        bx, by, br = _fit_boundary(cam)
+        R = self.R
+        right_side, left_side, below, above = bx > 0, bx < 0, by > 0, by < 0
+        out = np.empty(lams.shape)
+        step = 8  # λ per batch: (8, 16388) arrays stay in cache
+        for i in range(0, lams.size, step):
+            lam = lams[i: i + step, None]
+            # The arithmetic of _forward_plane and _framing_zoom, elementwise: px > 0 exactly
+            # where x > 0 (ρ/r > 0 on the boundary), and max/min round nothing.
+            rho = rho_of_r(br, lam, R)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                sc = np.where(br > 0, rho / br, 0.0)
+            px, py = bx * sc, by * sc
+            need = np.stack([R * px.max(axis=1, where=right_side, initial=-np.inf) / right,
+                             R * px.min(axis=1, where=left_side, initial=np.inf) / left,
+                             R * py.max(axis=1, where=below, initial=-np.inf) / bottom,
+                             R * py.min(axis=1, where=above, initial=np.inf) / top])
+            out[i: i + step] = need.max(axis=0) / self.zoom_scale
+        return out
 
     def max_rho(self) -> float:
         """Largest ρ any output pixel asks for (at the output's corners)."""
