@@ -1,0 +1,117 @@
+"""DirectionTable: grids of per-direction λ fields from one S(ρ, λ) table, against exact grids."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from zbvideo.direction_table import TABLE_BUDGET_PX, DirectionTable
+from zbvideo.geometry.camera import CameraSpec
+from zbvideo.geometry.grid import FULL, PlaneLayout, build_grid
+from zbvideo.geometry.projection import LambdaField, inverse_r
+from zbvideo.geometry.transform import Framing, ViewTransform
+from zbvideo.settings import Correction
+
+TOL_PX = 0.05  # the keyframe schedule's documented tolerance (keyframes.TOLERANCE_PX)
+CHROMA = PlaneLayout.chroma(2, 2, "left")
+
+
+def _tf(field: LambdaField, w: int, h: int, hfov: float, framing: Framing,
+        principal: tuple[float, float] | None = None, par: float = 1.0) -> ViewTransform:
+    return Correction(camera=CameraSpec(hfov=hfov, principal=principal), lam=field,
+                      framing=framing).transform(w, h, par)
+
+
+def _unmasked_source(tf: ViewTransform, layout: PlaneLayout) -> tuple[np.ndarray, np.ndarray,
+                                                                       np.ndarray]:
+    """Exact source (luma px) of every sample, not masked, and its ρ: Equation 1 solved per
+    sample with ``inverse_r`` (u = c + (p - c)·k·r/ρ; the source keeps the sample's ray)."""
+    cam = tf.camera
+    W, H = layout.plane_size(tf.width, tf.height)
+    p, q = tf.canvas_coords(layout.sub_x * np.arange(W) + layout.offset_x,
+                            layout.sub_y * np.arange(H) + layout.offset_y)
+    ex, ey = ((p - cam.cx) / cam.fx)[None, :], ((q - cam.cy) / cam.fy)[:, None]
+    k = tf.zoom / tf.R
+    rho = k * np.hypot(ex, ey)
+    lam = tf.lam(np.arctan2(-ey, ex))
+    r = inverse_r(np.minimum(rho, 1.0), lam, tf.R)
+    d0 = lam / tf.R + (1 - lam) / (2 * math.tan(tf.theta_max / 2))
+    m = np.where(rho > 0, k * r / np.where(rho > 0, rho, 1), k / d0)
+    return cam.cx + (p[None, :] - cam.cx) * m, cam.cy + (q[:, None] - cam.cy) * m, rho
+
+
+def _check(table: DirectionTable, tf: ViewTransform, layouts: tuple[PlaneLayout, ...]) -> float:
+    """Largest distance of the table's grids from the exact ones (samples both show); masks
+    may differ only where the exact source is within the tolerance of the picture's edge
+    (a source that close may land on either side)."""
+    worst = 0.0
+    cam = tf.camera
+    for g, lay in zip(table.grids(tf), layouts, strict=True):
+        e = build_grid(tf, lay)
+        va = np.ones(g.shape, bool) if g.valid is None else g.valid
+        vb = np.ones(e.shape, bool) if e.valid is None else e.valid
+        both = va & vb
+        if both.any():
+            worst = max(worst, float(np.abs(g.map_x - e.map_x)[both].max()),
+                        float(np.abs(g.map_y - e.map_y)[both].max()))
+        differ = va != vb
+        if differ.any():
+            u, v, rho = _unmasked_source(tf, lay)
+            edge = np.minimum.reduce([np.abs(u + 0.5), np.abs(u - cam.width + 0.5),
+                                      np.abs(v + 0.5), np.abs(v - cam.height + 0.5)])
+            near = (edge <= TOL_PX) | (np.abs(rho - 1.0) < 1e-6)
+            assert near[differ].all(), f"{int((differ & ~near).sum())} masks differ inside"
+        # Masked samples hold -1 (RemapGrid's convention).
+        assert (g.map_x[~va] == -1).all() and (g.map_y[~va] == -1).all()
+    return worst
+
+
+@pytest.mark.parametrize("framing", [Framing.CORNERS, Framing.FIT, Framing.HFOV])
+@pytest.mark.parametrize("hfov", [60.0, 120.0, 160.0])
+def test_frames_within_tolerance_of_their_exact_grids(framing: Framing, hfov: float) -> None:
+    w, h = 160, 90
+    layouts = (FULL, CHROMA)
+    tab = DirectionTable(_tf(LambdaField((0.0, 180.0), (0.0, 1.0)), w, h, hfov, framing),
+                         layouts, (0.0, 1.0))
+    assert tab.error_px <= TABLE_BUDGET_PX
+    for angles, values in [((0.0, 180.0), (0.0, 1.0)), ((0.0, 180.0), (1.0, 0.0)),
+                           ((30.0, 100.0, 250.0), (0.2, 0.9, 0.0)), ((0.0,), (0.4,))]:
+        tf = _tf(LambdaField(angles, values), w, h, hfov, framing)
+        assert _check(tab, tf, layouts) <= TOL_PX
+
+
+def test_off_centre_principal_point_pixel_aspect_and_a_narrow_lambda_range() -> None:
+    # λ only in [0.3, 0.6]: the table spans that range (a single row for a point range).
+    w, h = 121, 67
+    layouts = (FULL, PlaneLayout.chroma(2, 1, "center"))
+    mk = lambda vals: _tf(LambdaField((10.0, 190.0), vals), w, h, 110.0,  # noqa: E731
+                          Framing.FIT, principal=(70.0, 30.0), par=1.2)
+    tab = DirectionTable(mk((0.3, 0.6)), layouts, (0.3, 0.6))
+    for vals in [(0.3, 0.6), (0.6, 0.3), (0.45, 0.45)]:
+        assert _check(tab, mk(vals), layouts) <= TOL_PX
+    one = DirectionTable(mk((0.5, 0.5)), layouts, (0.5, 0.5))
+    assert one.table.shape[0] == 1 and _check(one, mk((0.5, 0.5)), layouts) <= TOL_PX
+
+
+@settings(max_examples=15, deadline=None)
+@given(hfov=st.floats(30.0, 170.0), n=st.integers(1, 4), seed=st.integers(0, 2**16),
+       framing=st.sampled_from([Framing.CORNERS, Framing.FIT]))
+def test_any_field_within_tolerance(hfov: float, n: int, seed: int, framing: Framing) -> None:
+    rng = np.random.default_rng(seed)
+    angles = tuple(float(a) for a in np.sort(rng.choice(360, n, replace=False)))
+    values = tuple(float(v) for v in rng.random(n))
+    w, h = 48, 30
+    tab = DirectionTable(_tf(LambdaField(angles, values), w, h, hfov, framing), (FULL,),
+                         (min(values), max(values)))
+    assert tab.error_px <= TABLE_BUDGET_PX
+    assert _check(tab, _tf(LambdaField(angles, values), w, h, hfov, framing), (FULL,)) <= TOL_PX
+
+
+def test_refuses_what_it_cannot_serve() -> None:
+    tf = _tf(LambdaField((0.0, 180.0), (0.0, 1.0)), 32, 18, 100.0, Framing.CORNERS)
+    with pytest.raises(ValueError, match="within"):
+        DirectionTable(tf, (FULL,), (0.5, 0.2))

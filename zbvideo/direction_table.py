@@ -1,0 +1,220 @@
+"""Remap grids of per-direction λ fields that change over time, from one table.
+
+With λ depending on the direction φ (paper §5.4) the map is no longer radial, and
+an exact grid solves Equation 1 at every sample (about 0.5 s for a 720p frame). But
+each sample's source still lies on its own ray through the principal point (Equation 1
+keeps directions), at a distance that depends only on the sample's ρ and on the λ of
+its direction:
+
+    u = c_x + (p - c_x)·k·S(ρ, λ(φ)),   v = c_y + (q - c_y)·k·S(ρ, λ(φ)),
+    ρ = k·hypot((p - c_x)/f_x, (q - c_y)/f_y),   S(ρ, λ) = r(ρ, λ)/ρ,
+
+with ``k = zoom/R`` (the framing's), ``r`` the plane radius solving Equation 1 and
+``S(0, λ) = 1/ρ'(0)``. :class:`DirectionTable` tabulates ``S`` once per job over ρ ∈
+[0, 1] and the λ range of the clip, and makes each frame's grids with three OpenCV
+passes: λ(φ) of the frame's field looked up per sample from a table over φ (the
+samples' directions are fixed), ``S`` looked up bilinearly in (ρ, λ), and the two
+multiply-adds above. ρ > 1 lies beyond the input's corner circle (``r > R``) and is
+never shown.
+
+Accuracy: OpenCV's bilinear lookup places a coordinate to 1/32 of a cell, so the
+table's resolution is chosen (and checked on random points against the exact
+solution) so that its lookup error stays under :data:`TABLE_BUDGET_PX` of the source
+position; the λ(φ) table is fine enough that its own error is smaller still. The
+keyframe tests compare every frame with its exact grid (≤ 0.05 px on samples both
+show).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from zbvideo.geometry.grid import PlaneLayout, RemapGrid
+from zbvideo.geometry.projection import LambdaField, inverse_r
+from zbvideo.geometry.transform import ViewTransform
+
+__all__ = ["ANGLE_SAMPLES", "TABLE_BUDGET_PX", "DirectionTable"]
+
+#: Largest error of the table lookup in source pixels (part of the schedule's 0.05 px).
+TABLE_BUDGET_PX = 0.02
+#: Samples of λ(φ) over the circle (per frame; linear interpolation between them).
+ANGLE_SAMPLES = 8192
+_MAX_CELLS = 1 << 23  # table size cap (32 MB of float32)
+
+
+class _Plane:
+    """The fixed per-sample quantities of one output plane (see the module docstring)."""
+
+    def __init__(self, tf: ViewTransform, layout: PlaneLayout) -> None:
+        cam = tf.camera
+        W, H = layout.plane_size(tf.width, tf.height)
+        xs = layout.sub_x * np.arange(W, dtype=np.float64) + layout.offset_x
+        ys = layout.sub_y * np.arange(H, dtype=np.float64) + layout.offset_y
+        p, q = tf.canvas_coords(xs, ys)
+        ex = (p - cam.cx) / cam.fx
+        ey = (q - cam.cy) / cam.fy
+        self.shape = (H, W)
+        self.hyp = np.hypot(ex[None, :], ey[:, None]).astype(np.float32)  # ρ/k
+        phi = np.mod(np.arctan2(-ey[:, None], ex[None, :]), 2.0 * math.pi)
+        a = np.empty((H, W, 2), dtype=np.float32)  # (angle index, 0): a CV_32FC2 map
+        a[..., 0] = phi * (ANGLE_SAMPLES / (2.0 * math.pi))
+        a[..., 1] = 0.0
+        self.angle_map = a
+        # Source = base + d·m in this plane's own pixel coordinates (layout offsets out).
+        self.base_x = (cam.cx - layout.offset_x) / layout.sub_x
+        self.base_y = (cam.cy - layout.offset_y) / layout.sub_y
+        self.dx = ((p - cam.cx) / layout.sub_x).astype(np.float32)[None, :]
+        self.dy = ((q - cam.cy) / layout.sub_y).astype(np.float32)[:, None]
+        eps = 1e-4  # build_grid's slack at the picture's edge (luma pixels)
+        self.lo_x = (-0.5 - eps - layout.offset_x) / layout.sub_x
+        self.hi_x = (cam.width - 0.5 + eps - layout.offset_x) / layout.sub_x
+        self.lo_y = (-0.5 - eps - layout.offset_y) / layout.sub_y
+        self.hi_y = (cam.height - 0.5 + eps - layout.offset_y) / layout.sub_y
+
+
+class DirectionTable:
+    """Grids for any per-direction λ field of one camera, output and framing.
+
+    Parameters
+    ----------
+    tf : ViewTransform
+        A transformation of the job (any of its λ fields): camera, output size,
+        crop and lattice are taken from it; zoom and λ come with each frame. No
+        lens and no radial profile (the perspective picture's Equation 1).
+    layouts : sequence of PlaneLayout
+        The output planes (as :class:`~zbvideo.keyframes.GridSchedule`'s).
+    lam_range : tuple of float
+        ``(lo, hi)``: every λ the frames will ask for, 0 ≤ lo ≤ hi ≤ 1.
+
+    Attributes
+    ----------
+    table : numpy.ndarray of float32, shape (n_lam, n_rho + 2)
+        ``S`` at λ = lo … hi (rows) and ρ = 0 … 1 (columns), two more columns past
+        ρ = 1 (copies of the last: masked samples may read them).
+    error_px : float
+        The largest lookup error found on the check points (source pixels).
+    """
+
+    def __init__(self, tf: ViewTransform, layouts: Sequence[PlaneLayout],
+                 lam_range: tuple[float, float]) -> None:
+        if tf.lens is not None or tf.profile is not None:
+            raise ValueError("DirectionTable serves perspective pictures without a profile")
+        lo, hi = float(lam_range[0]), float(lam_range[1])
+        if not 0.0 <= lo <= hi <= 1.0:
+            raise ValueError(f"λ range {lam_range} is not within [0, 1]")
+        self.R = tf.R
+        self.lo, self.hi = lo, hi
+        self.f_px = float(max(tf.camera.fx, tf.camera.fy))
+        self.planes = tuple(_Plane(tf, lay) for lay in layouts)
+        self._angles = np.arange(ANGLE_SAMPLES + 1) * (2.0 * math.pi / ANGLE_SAMPLES)
+        n_rho, n_lam = 257, 2 if hi > lo else 1
+        while True:
+            self._build(n_rho, n_lam)
+            e_rho, e_lam = self._check()
+            self.error_px = e_rho + e_lam
+            if self.error_px <= TABLE_BUDGET_PX or n_rho * n_lam * 4 > _MAX_CELLS:
+                break
+            # Refine the axis whose error is larger than its half of the budget.
+            if e_rho > TABLE_BUDGET_PX / 2:
+                n_rho = 2 * n_rho - 1
+            if e_lam > TABLE_BUDGET_PX / 2 and n_lam > 1:
+                n_lam = 2 * n_lam - 1
+
+    # -- the table -------------------------------------------------------------------------
+    def _exact(self, rho: NDArray[np.float64], lam: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``S(ρ, λ) = r/ρ`` (``1/ρ'(0)`` at ρ = 0); ρ ≤ 1."""
+        r = inverse_r(rho, lam, self.R)
+        half = math.tan(math.atan(self.R) / 2.0)
+        s0 = 1.0 / (lam / self.R + (1.0 - lam) / (2.0 * half))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(rho > 0, r / np.where(rho > 0, rho, 1.0), s0)
+
+    def _build(self, n_rho: int, n_lam: int) -> None:
+        self.n_rho, self.n_lam = n_rho, n_lam
+        rho = np.linspace(0.0, 1.0, n_rho)
+        lam = np.linspace(self.lo, self.hi, n_lam) if n_lam > 1 else np.array([self.lo])
+        s = self._exact(rho[None, :], lam[:, None])
+        t = np.empty((n_lam, n_rho + 2), dtype=np.float32)
+        t[:, :n_rho] = s
+        t[:, n_rho:] = t[:, n_rho - 1: n_rho]
+        self.table = t
+        self._rho_scale = float(n_rho - 1)  # column index per unit ρ
+        self._lam_scale = (n_lam - 1) / (self.hi - self.lo) if n_lam > 1 else 0.0
+
+    def _lookup(self, rho_idx: NDArray[np.float32], lam_idx: NDArray[np.float32]
+                ) -> NDArray[np.float32]:
+        return cv2.remap(self.table, rho_idx, lam_idx, cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+
+    def _check(self) -> tuple[float, float]:
+        """Lookup error (source px) along ρ (λ on rows) and along λ (ρ on columns)."""
+        rng = np.random.default_rng(12345)
+        n = 1 << 14
+        rho = rng.random(n)
+        rows = rng.integers(0, self.n_lam, n)
+        lam_rows = self.lo + rows / self._lam_scale if self.n_lam > 1 else np.full(n, self.lo)
+        e_rho = self._err(rho, lam_rows, rho * self._rho_scale, rows.astype(np.float64))
+        if self.n_lam == 1:
+            return e_rho, 0.0
+        cols = rng.integers(0, self.n_rho, n)
+        lam = self.lo + rng.random(n) * (self.hi - self.lo)
+        e_lam = self._err(cols / self._rho_scale, lam, cols.astype(np.float64),
+                          (lam - self.lo) * self._lam_scale)
+        return e_rho, e_lam
+
+    def _err(self, rho: NDArray[np.float64], lam: NDArray[np.float64],
+             ci: NDArray[np.float64], ri: NDArray[np.float64]) -> float:
+        got = self._lookup(ci.astype(np.float32)[None, :], ri.astype(np.float32)[None, :])[0]
+        # |Δu| ≤ f·(ρ/k)·k·|ΔS| = f·ρ·|ΔS| (the sample's offset from the centre is ≤ f·ρ/k).
+        return float((self.f_px * rho * np.abs(got - self._exact(rho, lam))).max())
+
+    # -- frames ----------------------------------------------------------------------------
+    def grids(self, tf: ViewTransform) -> tuple[RemapGrid, ...]:
+        """The plane grids of one frame's transformation (its zoom and λ field).
+
+        Parameters
+        ----------
+        tf : ViewTransform
+            Same camera, output and framing as the table's, any λ field with values
+            in the table's range.
+
+        Returns
+        -------
+        tuple of RemapGrid
+            One per layout: float32 maps, -1 and ``valid`` False where nothing shows.
+        """
+        field: LambdaField = tf.lam
+        k = tf.zoom / tf.R
+        lam_row = np.asarray(field(self._angles), dtype=np.float64)
+        lam_row = ((np.clip(lam_row, self.lo, self.hi) - self.lo) * self._lam_scale)
+        lam_row = lam_row.astype(np.float32)[None, :]
+        rho_scale = np.float32(k * self._rho_scale)
+        one = np.float32(self._rho_scale)  # column of ρ = 1
+        out = []
+        for pl in self.planes:
+            lam_idx = cv2.remap(lam_row, pl.angle_map, None, cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REPLICATE)
+            rho_idx = pl.hyp * rho_scale
+            m = self._lookup(rho_idx, lam_idx)
+            m *= np.float32(k)
+            map_x = pl.dx * m
+            map_x += np.float32(pl.base_x)
+            map_y = pl.dy * m
+            map_y += np.float32(pl.base_y)
+            bad = ((rho_idx > one) | (map_x < pl.lo_x) | (map_x > pl.hi_x)
+                   | (map_y < pl.lo_y) | (map_y > pl.hi_y))
+            valid = None
+            if bad.any():
+                map_x[bad] = -1.0
+                map_y[bad] = -1.0
+                valid = ~bad
+                valid.setflags(write=False)
+            map_x.setflags(write=False)
+            map_y.setflags(write=False)
+            out.append(RemapGrid(map_x, map_y, valid))
+        return tuple(out)
