@@ -115,3 +115,32 @@ def test_refuses_what_it_cannot_serve() -> None:
     tf = _tf(LambdaField((0.0, 180.0), (0.0, 1.0)), 32, 18, 100.0, Framing.CORNERS)
     with pytest.raises(ValueError, match="within"):
         DirectionTable(tf, (FULL,), (0.5, 0.2))
+
+
+def test_directional_keyframed_clip_through_the_cli(tmp_path, run_cli) -> None:
+    """λ per direction keyed over a clip: the first and last frames are the static
+    ``--lambda-at`` corrections of the two keys (frame checksums, FFV1), the frames
+    between come from the table (``grids_tabulated``), and λ changes them."""
+    import json
+
+    from media import make_clip
+
+    from zbvideo.io.checksum import frame_checksums
+
+    clip = tmp_path / "in.mkv"
+    make_clip(clip, codec="ffv1", size=(96, 64), n_frames=30, rate=25)
+    kf = tmp_path / "dir.toml"
+    kf.write_text("[[key]]\ntime = 0\nlambda = 0\ndirections = { 0 = 0.0, 180 = 0.0 }\n"
+                  "[[key]]\ntime = 1.16\nlambda = 0\ndirections = { 0 = 1.0, 180 = 0.2 }\n")
+    geo = ["--hfov", "120", "--codec", "ffv1", "--framing", "fit", "--quiet"]
+    r = run_cli("correct", clip, "-o", tmp_path / "k.mkv", "--keyframes", kf, *geo, "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)["keyframes"]
+    assert summary["mode"] == "table" and summary["grids_tabulated"] == 28
+    for name, at in (("a", "0:0,180:0"), ("b", "0:1,180:0.2")):
+        r = run_cli("correct", clip, "-o", tmp_path / f"{name}.mkv", "--lambda-at", at, *geo)
+        assert r.returncode == 0, r.stderr
+    k = frame_checksums(tmp_path / "k.mkv").md5s()
+    a = frame_checksums(tmp_path / "a.mkv").md5s()
+    b = frame_checksums(tmp_path / "b.mkv").md5s()
+    assert k[0] == a[0] and k[-1] == b[-1] and k[15] not in (a[15], b[15])

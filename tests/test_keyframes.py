@@ -419,15 +419,43 @@ def test_held_stretches_reuse_the_grids() -> None:
     assert changed and g is not g0 and s.grids_blended == 1 and s.grids_built > built
 
 
-def test_per_direction_keyframes_build_exact_grids() -> None:
+def test_per_direction_keyframes_read_one_table_and_keys_are_exact() -> None:
+    # λ per direction over time: frames between keys come from the S(ρ, λ) table
+    # (zbvideo.direction_table) within the tolerance of their exact grids; frames at a
+    # key's λ (and the holds before the first and after the last key) are exact.
     track = track_of("[[key]]\ntime = 0\nlambda = 0\ndirections = { 0 = 0.0, 180 = 1.0 }\n"
                      "[[key]]\ntime = 1\nlambda = 0.5\n")
-    tf_for = _transform_for(Framing.CORNERS)
-    s = GridSchedule(track, tf_for, (FULL,))
+    tf_for = _transform_for(Framing.FIT)
+    s = GridSchedule(track, tf_for, (FULL, PlaneLayout.chroma(2, 2, "left")))
+    assert s.mode == "table"
+    for n in (0, 5, 12, 24, 25, 40):
+        t = Fraction(n, 25)
+        grids, _ = s.grids_at(t)
+        tf = tf_for(track.field_at(t))
+        for g, lay in zip(grids, s.layouts, strict=True):
+            exact = build_grid(tf, lay)
+            if n in (0, 25, 40):  # key values: the exact grid itself
+                assert np.array_equal(g.map_x, exact.map_x)
+                assert np.array_equal(g.map_y, exact.map_y)
+            else:
+                assert grid_distance(g, exact) <= TOLERANCE_PX
+    assert s.grids_tabulated == 3 and s.describe()["mode"] == "table"
+
+
+def test_per_direction_keyframes_with_a_lens_build_exact_grids() -> None:
+    # The table holds Equation 1 of a perspective picture; a lens maps rays its own way.
+    from zbvideo.io.calibration import load_calibration
+    from zbvideo.presets import shipped_dir
+
+    lens = load_calibration(shipped_dir() / "lenses" / "GoPro_HERO9_Black_Wide_16by9.json")
+    corr = Correction(lens=lens)
+    track = track_of("[[key]]\ntime = 0\nlambda = 0\ndirections = { 0 = 0.0, 180 = 1.0 }\n"
+                     "[[key]]\ntime = 1\nlambda = 0.5\n")
+    s = GridSchedule.for_correction(corr, track, 64, 36)
     assert s.mode == "exact"
     t = Fraction(12, 25)
     (g,), _ = s.grids_at(t)
-    exact = build_grid(tf_for(track.field_at(t)))
+    exact = build_grid(replace(corr, lam=track.field_at(t)).transform(64, 36))
     assert np.array_equal(g.map_x, exact.map_x) and np.array_equal(g.map_y, exact.map_y)
 
 

@@ -840,10 +840,15 @@ class GridSchedule:
         4:2:0 clip counts 2 (luma and chroma).
     grids_blended : int
         Frames served with grids interpolated from two nodes.
+    grids_tabulated : int
+        Frames served from the per-direction table
+        (:class:`~zbvideo.direction_table.DirectionTable`; frames at a key's λ are exact).
     nodes : tuple of float
         The λ nodes (empty unless ``mode`` is ``"blend"``).
     mode : str
-        ``"static"``, ``"blend"`` or ``"exact"`` (a grid per frame).
+        ``"static"``, ``"blend"`` (a global λ over time), ``"table"`` (λ per direction
+        over time, perspective pictures) or ``"exact"`` (a grid per frame: per-direction
+        λ over time with a lens or a radial profile).
     prepare : callable or None
         ``prepare(grids) -> object``, applied to each new grid set (on the worker
         thread for frames computed ahead), e.g. the warper's conversion to
@@ -875,6 +880,9 @@ class GridSchedule:
         self.tolerance_px = float(tolerance_px)
         self._grids_built = 0
         self.grids_blended = 0
+        self.grids_tabulated = 0  # frames served by the per-direction table (mode "table")
+        self._table: Any = None  # the DirectionTable, made with the first frame that needs it
+        self._key_fields: frozenset[LambdaField] = frozenset()
         self._max_nodes = max(2, int(max_nodes_cached))
         self._exact: OrderedDict[LambdaField, tuple[RemapGrid, ...]] = OrderedDict()
         self._node_maps: OrderedDict[int, _NodeMaps] = OrderedDict()
@@ -912,6 +920,11 @@ class GridSchedule:
                 self._setup = self._worker().submit(self._setup_blend)
             else:
                 self._setup_blend()
+        elif self._radial() and getattr(self._tf0, "lens", None) is None:
+            # λ per direction over time: each sample's source stays on its ray, at a distance
+            # read from one table over ρ and λ (zbvideo.direction_table); key frames exact.
+            self.mode = "table"
+            self._key_fields = frozenset(self._field(row) for row in self.track.values)
         else:
             self.mode = "exact"
 
@@ -1461,6 +1474,8 @@ class GridSchedule:
             result = *self._last[1:], False
         else:
             grids, prep = ahead if ahead is not None else (self._compute(field), None)
+            if self._table_served(field):
+                self.grids_tabulated += 1
             if self._blend_served(field):
                 self.grids_blended += 1
             self._last = (field, grids, self._prepared(grids, prep))
@@ -1490,8 +1505,22 @@ class GridSchedule:
         self._ready()
         return self._interval(lam) not in self._exact_intervals
 
+    def _table_served(self, field: LambdaField) -> bool:
+        return self.mode == "table" and field not in self._key_fields
+
+    def _table_grids(self, field: LambdaField) -> tuple[RemapGrid, ...]:
+        """A frame's grids from the per-direction table (built on first use)."""
+        if self._table is None:
+            from zbvideo.direction_table import DirectionTable
+
+            self._table = DirectionTable(self._tf0, self.layouts, self.track.value_range)
+        return self._table.grids(self.transform_for(field))
+
     def _compute(self, field: LambdaField) -> tuple[RemapGrid, ...]:
-        """The grids of a λ field (blended from the nodes where the schedule allows)."""
+        """The grids of a λ field (blended from the nodes, or read from the per-direction
+        table, where the schedule allows)."""
+        if self._table_served(field):
+            return self._table_grids(field)
         if self._blend_served(field):
             lam = field.values[0]
             return self._blended(lam, self._interval(lam))
@@ -1551,7 +1580,9 @@ class GridSchedule:
             "grids_built": self.grids_built,
             "grids_blended": self.grids_blended,
             "lambda_nodes": len(self.nodes),
-            "interpolation": "cubic hermite in lambda" if self.mode == "blend" else None,
+            "grids_tabulated": self.grids_tabulated,
+            "interpolation": {"blend": "cubic hermite in lambda",
+                              "table": "bilinear table over rho and lambda"}.get(self.mode),
             "tolerance_px": self.tolerance_px,
         }
 
