@@ -12,7 +12,7 @@ from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.grid import FULL, radial_function
 from zbvideo.geometry.projection import LambdaField, inverse_r, rho_of_r
 from zbvideo.geometry.transform import Framing, ViewTransform
-from zbvideo.keyframes import GridSchedule, Keyframes, _eq1_lambda_slope
+from zbvideo.keyframes import GridSchedule, Keyframes, _eq1_lambda_slope, _eq1_radius
 from zbvideo.settings import Correction
 
 SIZE = (1280, 720)
@@ -150,3 +150,28 @@ def test_zoom_at_is_each_lambdas_own_zoom_bit_for_bit(
     got = tf.zoom_at(lams)
     want = [replace(corr, lam=LambdaField.constant(float(v))).transform(*SIZE).zoom for v in lams]
     assert got.tolist() == want
+
+
+@pytest.mark.parametrize("lam", [0.0, 0.3, 0.999, 1.0])
+def test_newton_radius_from_a_start_is_the_exact_inverse(lam: float) -> None:
+    # The set-up refines the node interpolant into the exact profile at its check points:
+    # Newton on the concave ρ(r), from close starts (1e-4 relative), from 0, from far above
+    # the root and from NaN, must give Equation 1's inverse (the geometry's solver) to
+    # float64 resolution, and NaN where no ray exists (λ = 0 at or past 90°).
+    R = math.tan(math.radians(65.0))
+    T = R / (math.sqrt(R * R + 1.0) + 1.0)
+    # ρ up to 1.4 (beyond the corner circle, where the node tables end); near 90° (λ = 0,
+    # ρ → 1/T) r is ill-conditioned for either solver (r = 2t/(1-t²) with t → 1).
+    rho = np.linspace(0.0, 1.4, 1501)
+    want = inverse_r(rho, lam, R)
+    wobble = 1e-4 * np.sin(np.arange(rho.size))
+    for start in (want * (1.0 + wobble), np.zeros_like(rho), 50.0 * want + 3.0,
+                  np.full_like(rho, np.nan)):
+        got = _eq1_radius(rho, np.full_like(rho, lam), R, start)
+        assert np.all(np.isfinite(got))
+        assert np.max(np.abs(got - want) / np.maximum(want, 1e-300)) <= 4e-15
+        assert got[0] == 0.0
+    if lam == 0.0:
+        beyond = np.array([1.0 / T, 1.5 / T])
+        got = _eq1_radius(beyond, np.zeros(2), R, np.ones(2))
+        assert np.all(np.isnan(got))

@@ -68,7 +68,7 @@ from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError
 from zbvideo.geometry import grid as _grid
 from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid, build_grid
-from zbvideo.geometry.projection import LambdaField
+from zbvideo.geometry.projection import LambdaField, inverse_r
 from zbvideo.geometry.transform import ViewTransform
 
 if TYPE_CHECKING:
@@ -99,6 +99,9 @@ _PROFILE_SAMPLES = 2049
 
 #: Positions inside a node interval (fractions of it) at which the error is bounded.
 _CHECK_AT = tuple(j / 8 for j in range(1, 8))
+
+#: Newton steps of :func:`_eq1_radius` from a start near the root (else the exact solver).
+_RADIUS_STEPS = 5
 
 #: Step in λ of the finite differences that give the maps' λ-derivatives.
 _LAMBDA_STEP = 1e-4
@@ -619,6 +622,60 @@ def _eq1_lambda_slope(m: NDArray[np.float64], q: NDArray[np.float64], lam: float
     return (dk - m * (1.0 / R - tau / T)) / f_r
 
 
+def _eq1_radius(rho: NDArray[np.float64], lam: NDArray[np.float64], R: float,
+                start: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Equation 1 solved for the plane radius by Newton's method from a given start.
+
+    Parameters
+    ----------
+    rho : numpy.ndarray of float64
+        Transformed radii ``ρ ≥ 0``.
+    lam : numpy.ndarray of float64
+        λ, broadcast against ``rho``.
+    R : float
+        The camera's corner radius ``tan Θ``.
+    start : numpy.ndarray of float64
+        A guess of the radius per value (any; NaN or negative starts from 0).
+
+    Returns
+    -------
+    numpy.ndarray of float64
+        ``r`` with ``ρ(r) = λ r/R + (1-λ) t(r)/T = rho`` (``t = tan(θ/2)``), to float64
+        resolution; where :data:`_RADIUS_STEPS` steps from the start do not settle (a poor
+        start, or no root: a ray at or past 90°), the value of
+        :func:`~zbvideo.geometry.projection.inverse_r` (NaN without a root).
+
+    Notes
+    -----
+    ``ρ(r)`` is increasing and concave for ``r ≥ 0`` (``ρ'' = (1-λ) t''/T ≤ 0``, see
+    :func:`~zbvideo.geometry.projection.d2rho_dr2`), so a Newton step from anywhere lands
+    at or below the root (the tangent lies above the curve) and from below the iterates
+    increase to it, quadratically: from the node interpolant (within ~1e-4 relative) a
+    few steps reach the float64 floor.
+    """
+    T = R / (math.sqrt(R * R + 1.0) + 1.0)
+    rho, lam = np.broadcast_arrays(rho, lam)
+    with np.errstate(invalid="ignore"):
+        r = np.where(start >= 0.0, start, 0.0)  # NaN compares false: start from 0
+    step = np.zeros_like(r)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(_RADIUS_STEPS):
+            s = np.sqrt(1.0 + r * r)
+            t = r / (s + 1.0)
+            f = lam * r / R + (1.0 - lam) * t / T - rho
+            fp = lam / R + (1.0 - lam) * (1.0 + t * t) / (2.0 * T * s * s)
+            step = f / fp
+            r = np.maximum(r - step, 0.0)
+        # Quadratic convergence: after a step of δ the error is ~δ²/r, at the float64 floor
+        # once δ ≤ 1e-12 r.
+        settled = np.abs(step) <= 1e-12 * r
+    settled |= (rho == 0.0) & (r == 0.0)
+    if not settled.all():
+        miss = ~settled
+        r[miss] = inverse_r(rho[miss], lam[miss], R)
+    return r
+
+
 def _hermite_weights(s: float, h: float) -> tuple[float, float, float, float]:
     """Cubic Hermite basis at ``s ∈ [0, 1]`` on an interval of width ``h``.
 
@@ -665,8 +722,6 @@ class _Lattice:
         self.shape = (H, W)
         self._minus_one: NDArray[np.float32] | None = None
         self._nan_part: NDArray[np.float32] | None = None
-        # q per sample, for the mask of samples beyond ρ = 1 (k² q > 1) at a frame's λ.
-        self.q = (qx[None, :] + qy[:, None]).astype(np.float32)
         self.q_max = float(qx.max() + qy.max())
         # Samples placed symmetrically about the principal point (the default one, no crop)
         # have mirrored maps: only the first half of such an axis is computed.
@@ -686,6 +741,10 @@ class _Lattice:
         self.mask_mirrors = ((self.sym_x or self.sym_y)
                              and (not self.sym_x or abs(lox + hix - 2.0 * float(self.cx)) < 1e-6)
                              and (not self.sym_y or abs(loy + hiy - 2.0 * float(self.cy)) < 1e-6))
+        # q per sample, for the mask of samples beyond ρ = 1 (k² q > 1) at a frame's λ: on
+        # the part of the plane where masks are computed.
+        Hm, Wm = self.quarter if self.mask_mirrors else self.shape
+        self.q = (qx[None, :Wm] + qy[:Hm, None]).astype(np.float32)
         idx = np.empty((Hq, Wq), dtype=np.intp)
         frac = np.empty((Hq, Wq), dtype=np.float32)
         rows = max(1, _grid._CHUNK_PIXELS // max(Wq, 1))
@@ -1044,13 +1103,15 @@ class GridSchedule:
         self._k2_slopes_at[lam] = hit
         return hit
 
-    def _profiles(self, lams: Sequence[float], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    def _profiles(self, lams: Sequence[float], q: NDArray[np.float64],
+                  start: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
         """Exact ``M̃_λ(q) = M_λ(k_λ² q)`` at several λ, shape ``(len(lams), q.size)`` (float64;
         NaN where the ray is at or past 90°).
 
-        Without a lens, one vectorized solve of Equation 1 for all λ (elementwise the same
-        arithmetic as :func:`~zbvideo.geometry.grid.radial_function`, which a radial lens
-        uses, one λ at a time).
+        Without a lens, one vectorized solve of Equation 1 for all λ (the arithmetic of
+        :func:`~zbvideo.geometry.grid.radial_function`, which a radial lens uses, one λ at
+        a time); ``start``, a guess of the profiles (shape ``(len(lams), q.size)``), lets
+        :func:`_eq1_radius` refine it instead.
         """
         if not self._eq1:
             return np.stack([_grid.radial_function(self.transform_for(LambdaField.constant(v)))(
@@ -1062,7 +1123,10 @@ class GridSchedule:
         k2 = np.array([self._k2(v) for v in lams])[:, None]
         drho0 = tf._drho0(lam)
         rho = np.sqrt(k2 * q[None, :])
-        r = tf.plane_radius(rho, lam)
+        if start is None:
+            r = tf.plane_radius(rho, lam)
+        else:
+            r = _eq1_radius(rho, lam, tf.R, start * np.sqrt(q)[None, :])
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(rho > 0, k * r / rho, k / drho0)
 
@@ -1073,13 +1137,16 @@ class GridSchedule:
         k = math.sqrt(self._k2(lam))
         return _eq1_lambda_slope(m, q, lam, self._tf0.R, self._k2_slope(lam) / (2.0 * k))
 
-    def _fill(self, lams: Sequence[float], n: int, mid: bool = False) -> None:
-        """Compute the profiles at several λ on a q grid in one batch (see :meth:`_on_grid`)."""
+    def _fill(self, lams: Sequence[float], n: int, mid: bool = False,
+              start: Callable[[float], NDArray[np.float64]] | None = None) -> None:
+        """Compute the profiles at several λ on a q grid in one batch (see :meth:`_on_grid`);
+        ``start(λ)``, a close guess of a profile, is refined rather than solved afresh."""
         todo = [lam for lam in dict.fromkeys(lams) if (lam, n, False, mid) not in self._grid_cache]
         if not todo:
             return
         q = self._grid_q(n, mid)
-        for lam, m in zip(todo, self._profiles(todo, q), strict=True):
+        guess = None if start is None or not self._eq1 else np.stack([start(v) for v in todo])
+        for lam, m in zip(todo, self._profiles(todo, q, guess), strict=True):
             self._grid_cache[(lam, n, False, mid)] = m
 
     def _grid_q(self, n: int, mid: bool) -> NDArray[np.float64]:
@@ -1149,9 +1216,16 @@ class GridSchedule:
         that shows something there has no finite map at a node.
         """
         n = _PROFILE_SAMPLES - 1
-        self._fill([a, b] + [a + s * (b - a) for s in _CHECK_AT], n)
+        self._fill([a, b], n)
         ma, mb = self._on_grid(a, n), self._on_grid(b, n)
         da, db = self._on_grid(a, n, True), self._on_grid(b, n, True)
+
+        def interpolant(lam: float) -> NDArray[np.float64]:
+            w0, w1, v0, v1 = _hermite_weights((lam - a) / (b - a), b - a)
+            return w0 * ma + w1 * mb + v0 * da + v1 * db
+
+        # The exact profiles at the check points, refined from the interpolant (close).
+        self._fill([a + s * (b - a) for s in _CHECK_AT], n, start=interpolant)
         worst = 0.0
         for s in _CHECK_AT:
             lam = a + s * (b - a)
@@ -1272,7 +1346,13 @@ class GridSchedule:
         """
         nodes = self._nodes
         exact = set(self._exact_intervals)
-        self._fill(nodes, _PROFILE_SAMPLES - 1, mid=True)  # the first check of every table
+        n0 = _PROFILE_SAMPLES - 1
+
+        def between(lam: float) -> NDArray[np.float64]:
+            m = self._on_grid(lam, n0)
+            return (m[:-1] + m[1:]) / 2.0
+
+        self._fill(nodes, n0, mid=True, start=between)  # the first check of every table
         need = []
         for i, lam in enumerate(nodes):
             a, b = nodes[max(i - 1, 0)], nodes[min(i + 1, len(nodes) - 1)]
@@ -1399,6 +1479,7 @@ class GridSchedule:
                     bad = cv2.bitwise_not(part)
                     cv2.copyTo(lat.nan_part[sl], bad, dst=mx[sl, :Wq])
                     cv2.copyTo(lat.nan_part[sl], bad, dst=my[sl, :Wq])
+                cv2.bitwise_and(part, 1, dst=part)  # 0/1 bytes (a bool array), then mirrored
                 lat.unfold(mx, my, r0, r1)
                 if n_ok < part.size:
                     mirror = lat.mirror_rows(r0, r1)
@@ -1408,7 +1489,7 @@ class GridSchedule:
                 lat.unfold_mask(ok, r0, r1)
             if banded_mask and shown < Hq * Wq:
                 assert ok is not None
-                valid = cv2.bitwise_and(ok, 1).view(np.bool_)  # 0/1 bytes: a bool array
+                valid = ok.view(np.bool_)
                 valid.setflags(write=False)
             elif masked and not banded_mask:  # the valid source range depends on the camera
                 assert ok is not None
