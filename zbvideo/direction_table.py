@@ -61,15 +61,17 @@ class _Plane:
         self.shape = (H, W)
         self.hyp = np.hypot(ex[None, :], ey[:, None]).astype(np.float32)  # ρ/k
         phi = np.mod(np.arctan2(-ey[:, None], ex[None, :]), 2.0 * math.pi)
-        a = np.empty((H, W, 2), dtype=np.float32)  # (angle index, 0): a CV_32FC2 map
-        a[..., 0] = phi * (ANGLE_SAMPLES / (2.0 * math.pi))
-        a[..., 1] = 0.0
-        self.angle_map = a
+        # λ(φ) is read from a table over φ at each sample's (fixed) angle index. The table
+        # has its row twice and the samples read row 0 (weight 1): with one row every read
+        # would take OpenCV's slow border path (~1.6x the time).
+        a = (phi * (ANGLE_SAMPLES / (2.0 * math.pi))).astype(np.float32)
+        self.angle_maps = (a, np.zeros_like(a))
         # Source = base + d·m in this plane's own pixel coordinates (layout offsets out).
         self.base_x = (cam.cx - layout.offset_x) / layout.sub_x
         self.base_y = (cam.cy - layout.offset_y) / layout.sub_y
-        self.dx = ((p - cam.cx) / layout.sub_x).astype(np.float32)[None, :]
-        self.dy = ((q - cam.cy) / layout.sub_y).astype(np.float32)[:, None]
+        self.dx = (p - cam.cx) / layout.sub_x  # (W,) float64
+        self.dy = (q - cam.cy) / layout.sub_y  # (H,)
+        self.rho_idx: tuple[float, NDArray[np.float32]] | None = None  # (scale, hyp·scale)
         eps = 1e-4  # build_grid's slack at the picture's edge (luma pixels)
         self.lo_x = (-0.5 - eps - layout.offset_x) / layout.sub_x
         self.hi_x = (cam.width - 0.5 + eps - layout.offset_x) / layout.sub_x
@@ -192,27 +194,30 @@ class DirectionTable:
         k = tf.zoom / tf.R
         lam_row = np.asarray(field(self._angles), dtype=np.float64)
         lam_row = ((np.clip(lam_row, self.lo, self.hi) - self.lo) * self._lam_scale)
-        lam_row = lam_row.astype(np.float32)[None, :]
-        rho_scale = np.float32(k * self._rho_scale)
-        one = np.float32(self._rho_scale)  # column of ρ = 1
+        lam_row = np.repeat(lam_row.astype(np.float32)[None, :], 2, axis=0)
+        scale = k * self._rho_scale
         out = []
         for pl in self.planes:
-            lam_idx = cv2.remap(lam_row, pl.angle_map, None, cv2.INTER_LINEAR,
+            lam_idx = cv2.remap(lam_row, *pl.angle_maps, cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_REPLICATE)
-            rho_idx = pl.hyp * rho_scale
-            m = self._lookup(rho_idx, lam_idx)
-            m *= np.float32(k)
-            map_x = pl.dx * m
+            if pl.rho_idx is None or pl.rho_idx[0] != scale:  # the same for a fixed zoom
+                pl.rho_idx = (scale, pl.hyp * np.float32(scale))
+            m = self._lookup(pl.rho_idx[1], lam_idx)
+            # u = base + (d·k)·S: the zoom folded into the 1-D offsets. Samples past ρ = 1
+            # read S(1) or more, so their sources lie beyond the farthest corner (r > R)
+            # and fail the bounds test below like every other source outside the picture.
+            map_x = (pl.dx * k).astype(np.float32)[None, :] * m
             map_x += np.float32(pl.base_x)
-            map_y = pl.dy * m
+            map_y = (pl.dy * k).astype(np.float32)[:, None] * m
             map_y += np.float32(pl.base_y)
-            bad = ((rho_idx > one) | (map_x < pl.lo_x) | (map_x > pl.hi_x)
-                   | (map_y < pl.lo_y) | (map_y > pl.hi_y))
+            ok = cv2.inRange(map_x, pl.lo_x, pl.hi_x)
+            cv2.bitwise_and(ok, cv2.inRange(map_y, pl.lo_y, pl.hi_y), dst=ok)
             valid = None
-            if bad.any():
+            if cv2.countNonZero(ok) < ok.size:
+                valid = ok != 0
+                bad = ~valid
                 map_x[bad] = -1.0
                 map_y[bad] = -1.0
-                valid = ~bad
                 valid.setflags(write=False)
             map_x.setflags(write=False)
             map_y.setflags(write=False)
