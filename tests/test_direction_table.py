@@ -144,3 +144,28 @@ def test_directional_keyframed_clip_through_the_cli(tmp_path, run_cli) -> None:
     a = frame_checksums(tmp_path / "a.mkv").md5s()
     b = frame_checksums(tmp_path / "b.mkv").md5s()
     assert k[0] == a[0] and k[-1] == b[-1] and k[15] not in (a[15], b[15])
+
+
+def test_a_field_too_steep_for_the_angle_table_reads_lambda_per_sample(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # λ from 0 to 1 within 1° of direction: reading λ(φ) between the table's 8192 angles
+    # misplaces sources by 0.2 px here (about 1 px at 4K); the frame evaluates λ at every
+    # sample's own angle instead (counted), and stays within the tolerance. A smooth
+    # field keeps the table.
+    import zbvideo.direction_table as dt
+
+    w, h = 640, 360
+    steep = LambdaField((30.0, 31.0), (0.0, 1.0))
+    smooth = LambdaField((0.0, 180.0), (0.0, 1.0))
+    tab = DirectionTable(_tf(smooth, w, h, 150.0, Framing.FIT), (FULL,), (0.0, 1.0))
+    assert _check(tab, _tf(smooth, w, h, 150.0, Framing.FIT), (FULL,)) <= TOL_PX
+    assert tab.exact_lambda_frames == 0
+    assert _check(tab, _tf(steep, w, h, 150.0, Framing.FIT), (FULL,)) <= TOL_PX
+    assert tab.exact_lambda_frames == 1
+    monkeypatch.setattr(dt, "LAMBDA_BUDGET_PX", math.inf)  # the guard off: out of tolerance
+    g = tab.grids(_tf(steep, w, h, 150.0, Framing.FIT))[0]
+    e = build_grid(_tf(steep, w, h, 150.0, Framing.FIT))
+    both = np.ones(g.shape, bool)
+    for v in (g.valid, e.valid):
+        both &= True if v is None else v
+    assert float(np.abs(g.map_x - e.map_x)[both].max()) > TOL_PX

@@ -38,10 +38,13 @@ from zbvideo.geometry.grid import PlaneLayout, RemapGrid
 from zbvideo.geometry.projection import LambdaField, inverse_r
 from zbvideo.geometry.transform import ViewTransform
 
-__all__ = ["ANGLE_SAMPLES", "TABLE_BUDGET_PX", "DirectionTable"]
+__all__ = ["ANGLE_SAMPLES", "LAMBDA_BUDGET_PX", "TABLE_BUDGET_PX", "DirectionTable"]
 
 #: Largest error of the table lookup in source pixels (part of the schedule's 0.05 px).
 TABLE_BUDGET_PX = 0.02
+#: Largest error, in source pixels, that reading λ(φ) from its table may cause; a frame
+#: whose field is too steep in φ for the table evaluates λ at every sample instead.
+LAMBDA_BUDGET_PX = 0.01
 #: Samples of λ(φ) over the circle (per frame; linear interpolation between them).
 ANGLE_SAMPLES = 8192
 _MAX_CELLS = 1 << 23  # table size cap (32 MB of float32)
@@ -59,6 +62,7 @@ class _Plane:
         ex = (p - cam.cx) / cam.fx
         ey = (q - cam.cy) / cam.fy
         self.shape = (H, W)
+        self.ex, self.ey = ex, ey  # normalized offsets, for λ at each sample's own angle
         self.hyp = np.hypot(ex[None, :], ey[:, None]).astype(np.float32)  # ρ/k
         phi = np.mod(np.arctan2(-ey[:, None], ex[None, :]), 2.0 * math.pi)
         # λ(φ) is read from a table over φ at each sample's (fixed) angle index. The table
@@ -114,18 +118,28 @@ class DirectionTable:
         self.f_px = float(max(tf.camera.fx, tf.camera.fy))
         self.planes = tuple(_Plane(tf, lay) for lay in layouts)
         self._angles = np.arange(ANGLE_SAMPLES + 1) * (2.0 * math.pi / ANGLE_SAMPLES)
-        n_rho, n_lam = 257, 2 if hi > lo else 1
+        n_rho, n_lam = 257, 9 if hi > lo else 1
         while True:
             self._build(n_rho, n_lam)
             e_rho, e_lam = self._check()
             self.error_px = e_rho + e_lam
             if self.error_px <= TABLE_BUDGET_PX or n_rho * n_lam * 4 > _MAX_CELLS:
                 break
-            # Refine the axis whose error is larger than its half of the budget.
-            if e_rho > TABLE_BUDGET_PX / 2:
-                n_rho = 2 * n_rho - 1
-            if e_lam > TABLE_BUDGET_PX / 2 and n_lam > 1:
-                n_lam = 2 * n_lam - 1
+            # Refine each axis whose error is over its half of the budget, by the factor
+            # the error asks for (OpenCV's 1/32-cell placing makes it ∝ the cell size).
+            half = TABLE_BUDGET_PX / 2
+            if e_rho > half:
+                n_rho = int((n_rho - 1) * min(8.0, max(2.0, 1.2 * e_rho / half))) + 1
+            if e_lam > half and n_lam > 1:
+                n_lam = int((n_lam - 1) * min(8.0, max(2.0, 1.2 * e_lam / half))) + 1
+        # G = max f·ρ·|∂S/∂λ|: source pixels per unit of λ error (from the table's rows).
+        if self.n_lam > 1:
+            rho = np.linspace(0.0, 1.0, self.n_rho)[None, :]
+            ds = np.abs(np.diff(self.table[:, : self.n_rho].astype(np.float64), axis=0))
+            self.px_per_lam = float((self.f_px * rho * ds).max() * self._lam_scale) * 1.1
+        else:
+            self.px_per_lam = 0.0  # one λ: nothing to misread
+        self.exact_lambda_frames = 0
 
     # -- the table -------------------------------------------------------------------------
     def _exact(self, rho: NDArray[np.float64], lam: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -192,14 +206,27 @@ class DirectionTable:
         """
         field: LambdaField = tf.lam
         k = tf.zoom / tf.R
-        lam_row = np.asarray(field(self._angles), dtype=np.float64)
-        lam_row = ((np.clip(lam_row, self.lo, self.hi) - self.lo) * self._lam_scale)
+        row = np.asarray(field(self._angles), dtype=np.float64)
+        # What reading λ between the table's angles can miss: linear interpolation (|Δ²|/8,
+        # doubled for safety) and OpenCV's placing of a read to 1/32 of a bin (|Δ|/64).
+        wrap = np.concatenate([row[-2:-1], row])  # row[0] = row[-1]: the circle closes
+        interp = 2.0 * float(np.abs(np.diff(wrap, 2)).max(initial=0.0)) / 8.0
+        misread = interp + float(np.abs(np.diff(row)).max(initial=0.0)) / 64.0
+        per_sample = misread * self.px_per_lam > LAMBDA_BUDGET_PX
+        if per_sample:
+            self.exact_lambda_frames += 1
+        lam_row = ((np.clip(row, self.lo, self.hi) - self.lo) * self._lam_scale)
         lam_row = np.repeat(lam_row.astype(np.float32)[None, :], 2, axis=0)
         scale = k * self._rho_scale
         out = []
         for pl in self.planes:
-            lam_idx = cv2.remap(lam_row, *pl.angle_maps, cv2.INTER_LINEAR,
-                                borderMode=cv2.BORDER_REPLICATE)
+            if per_sample:  # too steep for the table: λ at each sample's own angle
+                lam = field(np.arctan2(-pl.ey[:, None], pl.ex[None, :]))
+                lam_idx = ((np.clip(lam, self.lo, self.hi) - self.lo)
+                           * self._lam_scale).astype(np.float32)
+            else:
+                lam_idx = cv2.remap(lam_row, *pl.angle_maps, cv2.INTER_LINEAR,
+                                    borderMode=cv2.BORDER_REPLICATE)
             if pl.rho_idx is None or pl.rho_idx[0] != scale:  # the same for a fixed zoom
                 pl.rho_idx = (scale, pl.hyp * np.float32(scale))
             m = self._lookup(pl.rho_idx[1], lam_idx)
