@@ -41,7 +41,7 @@ __all__ = ["TABLE_TOLERANCE_PX", "PlaneLayout", "RemapGrid", "build_grid"]
 TABLE_TOLERANCE_PX = 1e-5
 
 #: Pixels per chunk when building a grid (keeps temporaries in cache and memory flat).
-_CHUNK_PIXELS = 1 << 18
+_CHUNK_PIXELS = 1 << 16  # 64k: float64 temporaries of 512 KB stay in L2 (1080p: 48 -> 31 ms)
 
 
 @dataclass(frozen=True)
