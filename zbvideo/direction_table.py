@@ -48,6 +48,7 @@ LAMBDA_BUDGET_PX = 0.01
 #: Samples of λ(φ) over the circle (per frame; linear interpolation between them).
 ANGLE_SAMPLES = 8192
 _MAX_CELLS = 1 << 23  # table size cap (32 MB of float32)
+_BAND_PIXELS = 1 << 17  # samples per row band of a frame's grids (float32 temporaries: 512 KB)
 
 
 class _Plane:
@@ -220,25 +221,39 @@ class DirectionTable:
         scale = k * self._rho_scale
         out = []
         for pl in self.planes:
-            if per_sample:  # too steep for the table: λ at each sample's own angle
-                lam = field(np.arctan2(-pl.ey[:, None], pl.ex[None, :]))
-                lam_idx = ((np.clip(lam, self.lo, self.hi) - self.lo)
-                           * self._lam_scale).astype(np.float32)
-            else:
-                lam_idx = cv2.remap(lam_row, *pl.angle_maps, cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_REPLICATE)
+            H, W = pl.shape
             if pl.rho_idx is None or pl.rho_idx[0] != scale:  # the same for a fixed zoom
                 pl.rho_idx = (scale, pl.hyp * np.float32(scale))
-            m = self._lookup(pl.rho_idx[1], lam_idx)
+            lam_all = None
+            if per_sample:  # too steep for the table: λ at each sample's own angle
+                lam = field(np.arctan2(-pl.ey[:, None], pl.ex[None, :]))
+                lam_all = ((np.clip(lam, self.lo, self.hi) - self.lo)
+                           * self._lam_scale).astype(np.float32)
             # u = base + (d·k)·S: the zoom folded into the 1-D offsets. Samples past ρ = 1
             # read S(1) or more, so their sources lie beyond the farthest corner (r > R)
             # and fail the bounds test below like every other source outside the picture.
-            map_x = (pl.dx * k).astype(np.float32)[None, :] * m
-            map_x += np.float32(pl.base_x)
-            map_y = (pl.dy * k).astype(np.float32)[:, None] * m
-            map_y += np.float32(pl.base_y)
-            ok = cv2.inRange(map_x, pl.lo_x, pl.hi_x)
-            cv2.bitwise_and(ok, cv2.inRange(map_y, pl.lo_y, pl.hi_y), dst=ok)
+            dxk = (pl.dx * k).astype(np.float32)[None, :]
+            dyk = (pl.dy * k).astype(np.float32)[:, None]
+            map_x = np.empty((H, W), np.float32)
+            map_y = np.empty((H, W), np.float32)
+            ok = np.empty((H, W), np.uint8)
+            band = max(1, _BAND_PIXELS // max(W, 1))  # rows whose temporaries stay in cache
+            for r0 in range(0, H, band):
+                r1 = min(H, r0 + band)
+                if lam_all is None:
+                    lam_idx = cv2.remap(lam_row, pl.angle_maps[0][r0:r1],
+                                        pl.angle_maps[1][r0:r1], cv2.INTER_LINEAR,
+                                        borderMode=cv2.BORDER_REPLICATE)
+                else:
+                    lam_idx = lam_all[r0:r1]
+                m = self._lookup(pl.rho_idx[1][r0:r1], lam_idx)
+                mx, my = map_x[r0:r1], map_y[r0:r1]
+                np.multiply(dxk, m, out=mx)
+                mx += np.float32(pl.base_x)
+                np.multiply(dyk[r0:r1], m, out=my)
+                my += np.float32(pl.base_y)
+                cv2.inRange(mx, pl.lo_x, pl.hi_x, dst=ok[r0:r1])
+                cv2.bitwise_and(ok[r0:r1], cv2.inRange(my, pl.lo_y, pl.hi_y), dst=ok[r0:r1])
             valid = None
             if cv2.countNonZero(ok) < ok.size:
                 valid = ok != 0
