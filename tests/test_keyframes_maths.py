@@ -137,16 +137,20 @@ def test_fit_zoom_from_the_cached_boundary_is_the_direct_search(
 @pytest.mark.parametrize(("framing", "hfov", "principal", "zoom"),
                          [(Framing.FIT, 120.0, None, 1.0),
                           (Framing.FIT, 150.0, (600.0, 300.0), 1.3),
+                          (Framing.FIT, 90.0, (100.0, 650.0), 1.0),
+                          (Framing.FIT, 170.0, None, 1.0),
                           (Framing.CORNERS, 120.0, None, 0.8),
                           (Framing.HFOV, 150.0, None, 1.0)])
 def test_zoom_at_is_each_lambdas_own_zoom_bit_for_bit(
         framing: Framing, hfov: float, principal: tuple[float, float] | None, zoom: float) -> None:
     # The keyframe set-up takes the zoom at ~80 λ from one vectorized boundary search (fit
-    # framing): each must be the very zoom of that λ's own transformation.
+    # framing, over the few boundary samples that can be extreme below λ = 1 - 2⁻¹⁰, every
+    # sample above): each must be the very zoom of that λ's own transformation.
     corr = Correction(camera=CameraSpec(hfov=hfov, principal=principal), framing=framing,
                       zoom=zoom)
     tf = replace(corr, lam=LambdaField.constant(0.5)).transform(*SIZE)
-    lams = np.concatenate([np.linspace(0.0, 1.0, 67), [1e-4, 0.999_9, 0.123_456_789]])
+    lams = np.concatenate([np.linspace(0.0, 1.0, 67), [1e-4, 0.999_9, 0.123_456_789],
+                           1.0 - 2.0 ** -np.arange(8.0, 13.0)])
     got = tf.zoom_at(lams)
     want = [replace(corr, lam=LambdaField.constant(float(v))).transform(*SIZE).zoom for v in lams]
     assert got.tolist() == want

@@ -61,6 +61,10 @@ F64 = NDArray[np.float64]
 #: Input boundary samples per side used to find the ``fit`` zoom.
 _FIT_SAMPLES = 4097
 
+#: Largest λ for which :meth:`ViewTransform.zoom_at` searches only the samples that can be
+#: extreme (:func:`_fit_candidates`); above it, every sample.
+_FIT_LAM_HI = 1.0 - 2.0**-10
+
 
 class Framing(StrEnum):
     """How the corrected picture is scaled into the output frame.
@@ -141,6 +145,48 @@ def _fit_boundary(cam: Camera) -> tuple[F64, F64, F64]:
     for a in (bx, by, br):
         a.setflags(write=False)
     return bx, by, br
+
+
+@functools.lru_cache(maxsize=16)
+def _fit_candidates(cam: Camera) -> tuple[NDArray[np.intp], ...]:
+    """The boundary samples of fit framing that can give its zoom at some λ in
+    ``[0, _FIT_LAM_HI]``.
+
+    Returns
+    -------
+    tuple of numpy.ndarray of intp
+        Indices into :func:`_fit_boundary`'s samples, for the four extremes the zoom takes:
+        largest image x (samples with x > 0), smallest x (x < 0), largest y, smallest y.
+
+    Notes
+    -----
+    A sample's image ``x ρ(r; λ)/r`` is linear in λ (Equation 1 is), so a sample whose
+    image lies below another's at λ = 0 and at ``_FIT_LAM_HI``, by more than any rounding
+    (1e-9 relative), lies below it at every λ between and is never the extreme: it is left
+    out (tested against the extremes at nine λ). The extremes over the rest are the same
+    floats as over all samples. (At λ = 1 the images of a whole edge coincide up to
+    rounding: λ closer to 1 takes every sample.)
+    """
+    bx, by, br = _fit_boundary(cam)
+    R = cam.corner_radius()
+    ends = []
+    for lam in (0.0, _FIT_LAM_HI):
+        rho = rho_of_r(br, lam, R)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sc = np.where(br > 0, rho / br, 0.0)
+        ends.append((bx * sc, by * sc))
+    out = []
+    for axis, side, sign in ((0, bx > 0, 1.0), (0, bx < 0, -1.0), (1, by > 0, 1.0),
+                             (1, by < 0, -1.0)):
+        idx = np.flatnonzero(side)
+        f0, f1 = sign * ends[0][axis][idx], sign * ends[1][axis][idx]
+        margin = 1e-9 * max(float(np.abs(f0).max()), float(np.abs(f1).max()))
+        keep = np.ones(idx.size, dtype=bool)
+        for s in np.linspace(0.0, 1.0, 9):
+            j = int(np.argmax((1.0 - s) * f0 + s * f1))
+            keep &= ~((f0 < f0[j] - margin) & (f1 < f1[j] - margin))
+        out.append(idx[keep])
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -493,22 +539,25 @@ class ViewTransform:
         (left, top), (right, _), (_, bottom), _ = cam.corners_xy()
         bx, by, br = _fit_boundary(cam)
         R = self.R
-        right_side, left_side, below, above = bx > 0, bx < 0, by > 0, by < 0
+        # The arithmetic of _forward_plane and _framing_zoom, elementwise, on the samples that
+        # can be extreme (the same floats: see _fit_candidates); px > 0 exactly where x > 0.
+        sides = (bx > 0, bx < 0, by > 0, by < 0)
         out = np.empty(lams.shape)
-        step = 8  # λ per batch: (8, 16388) arrays stay in cache
-        for i in range(0, lams.size, step):
-            lam = lams[i: i + step, None]
-            # The arithmetic of _forward_plane and _framing_zoom, elementwise: px > 0 exactly
-            # where x > 0 (ρ/r > 0 on the boundary), and max/min round nothing.
-            rho = rho_of_r(br, lam, R)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                sc = np.where(br > 0, rho / br, 0.0)
-            px, py = bx * sc, by * sc
-            need = np.stack([R * px.max(axis=1, where=right_side, initial=-np.inf) / right,
-                             R * px.min(axis=1, where=left_side, initial=np.inf) / left,
-                             R * py.max(axis=1, where=below, initial=-np.inf) / bottom,
-                             R * py.min(axis=1, where=above, initial=np.inf) / top])
-            out[i: i + step] = need.max(axis=0) / self.zoom_scale
+        near_one = lams > _FIT_LAM_HI
+        for part, sets in ((~near_one, _fit_candidates(cam)),
+                           (near_one, tuple(np.flatnonzero(m) for m in sides))):
+            if not part.any():
+                continue
+            lam = lams[part, None]
+            need = []
+            for idx, b, edge, largest in zip(sets, (bx, bx, by, by), (right, left, bottom, top),
+                                              (True, False, True, False), strict=True):
+                r = br[idx]
+                rho = rho_of_r(r, lam, R)
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    p = b[idx] * np.where(r > 0, rho / r, 0.0)
+                need.append(R * (p.max(axis=1) if largest else p.min(axis=1)) / edge)
+            out[part] = np.max(need, axis=0) / self.zoom_scale
         return out
 
     def max_rho(self) -> float:
