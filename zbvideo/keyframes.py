@@ -745,6 +745,10 @@ class _Lattice:
         # the part of the plane where masks are computed.
         Hm, Wm = self.quarter if self.mask_mirrors else self.shape
         self.q = (qx[None, :Wm] + qy[:Hm, None]).astype(np.float32)
+        # Largest q of each row and column there: rows and columns whose largest q is within
+        # a frame's limit need no test.
+        self.q_rows = self.q.max(axis=1)
+        self.q_cols = self.q.max(axis=0)
         idx = np.empty((Hq, Wq), dtype=np.intp)
         frac = np.empty((Hq, Wq), dtype=np.float32)
         rows = max(1, _grid._CHUNK_PIXELS // max(Wq, 1))
@@ -1469,8 +1473,13 @@ class GridSchedule:
                 part = ok[sl, :Wq]
                 cv2.inRange(mx[sl, :Wq], lox, hix, dst=part)  # NaN fails every comparison
                 cv2.bitwise_and(part, cv2.inRange(my[sl, :Wq], loy, hiy), dst=part)
-                if beyond:
-                    cv2.bitwise_and(part, cv2.inRange(lat.q[sl, :Wq], -1.0, q_lim), dst=part)
+                if beyond:  # on the rows and columns with some q beyond the limit
+                    rq = np.flatnonzero(lat.q_rows[sl] > q_lim)
+                    cq = np.flatnonzero(lat.q_cols > q_lim)
+                    if rq.size and cq.size:
+                        box = (slice(r0 + rq[0], r0 + rq[-1] + 1), slice(cq[0], cq[-1] + 1))
+                        sub = ok[box]
+                        cv2.bitwise_and(sub, cv2.inRange(lat.q[box], -1.0, q_lim), dst=sub)
                 n_ok = cv2.countNonZero(part)
                 shown += n_ok
                 if n_ok < part.size:
