@@ -111,6 +111,26 @@ def test_any_field_within_tolerance(hfov: float, n: int, seed: int, framing: Fra
     assert _check(tab, _tf(LambdaField(angles, values), w, h, hfov, framing), (FULL,)) <= TOL_PX
 
 
+def test_smooth_steps_are_recognised_and_exact() -> None:
+    # PCHIP's slope at a key is 0 where the neighbouring secants differ in sign: always
+    # with two keys, and for alternating values; then λ(φ) = v_i + (v_{i+1}-v_i)(3s²-2s³).
+    from zbvideo.direction_table import _zero_slopes
+
+    assert _zero_slopes(LambdaField((0.0, 180.0), (0.2, 0.9))) is not None
+    assert _zero_slopes(LambdaField((0.0, 90.0, 180.0, 270.0), (0.0, 1.0, 0.3, 0.8))) is not None
+    assert _zero_slopes(LambdaField((0.0, 120.0, 240.0), (0.0, 0.5, 1.0))) is None
+    f = LambdaField((20.0, 100.0, 200.0, 300.0), (0.1, 0.9, 0.0, 0.4))
+    start, rise = _zero_slopes(f)
+    deg = np.linspace(0.0, 359.99, 5001)
+    a = np.array(f.angles_deg)
+    i = (np.searchsorted(a, deg, side="right") - 1) % 4
+    lo = np.where(deg < a[0], a[-1] - 360.0, a[i])
+    width = np.diff(np.append(a, a[0] + 360.0))[i]
+    sf = (deg - lo) / width
+    lam = start[i] + rise[i] * sf * sf * (3 - 2 * sf)
+    np.testing.assert_allclose(lam, f(np.radians(deg)), rtol=0, atol=1e-12)
+
+
 def test_refuses_what_it_cannot_serve() -> None:
     tf = _tf(LambdaField((0.0, 180.0), (0.0, 1.0)), 32, 18, 100.0, Framing.CORNERS)
     with pytest.raises(ValueError, match="within"):
@@ -148,15 +168,15 @@ def test_directional_keyframed_clip_through_the_cli(tmp_path, run_cli) -> None:
 
 def test_a_field_too_steep_for_the_angle_table_reads_lambda_per_sample(
         monkeypatch: pytest.MonkeyPatch) -> None:
-    # λ from 0 to 1 within 1° of direction: reading λ(φ) between the table's 8192 angles
-    # misplaces sources by 0.2 px here (about 1 px at 4K); the frame evaluates λ at every
-    # sample's own angle instead (counted), and stays within the tolerance. A smooth
-    # field keeps the table.
+    # λ from 0 to 1 within 1° of direction (three keys, so not smooth steps): reading
+    # λ(φ) between the table's 8192 angles misplaces sources by 0.2 px here (about 1 px
+    # at 4K); the frame evaluates λ at every sample's own angle instead (counted), and
+    # stays within the tolerance. A smooth field keeps the table.
     import zbvideo.direction_table as dt
 
     w, h = 640, 360
-    steep = LambdaField((30.0, 31.0), (0.0, 1.0))
-    smooth = LambdaField((0.0, 180.0), (0.0, 1.0))
+    steep = LambdaField((30.0, 30.5, 31.0), (0.0, 0.5, 1.0))
+    smooth = LambdaField((0.0, 120.0, 240.0), (0.0, 0.5, 1.0))
     tab = DirectionTable(_tf(smooth, w, h, 150.0, Framing.FIT), (FULL,), (0.0, 1.0))
     assert _check(tab, _tf(smooth, w, h, 150.0, Framing.FIT), (FULL,)) <= TOL_PX
     assert tab.exact_lambda_frames == 0

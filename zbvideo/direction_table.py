@@ -51,6 +51,26 @@ _MAX_CELLS = 1 << 23  # table size cap (32 MB of float32)
 _BAND_PIXELS = 1 << 17  # samples per row band of a frame's grids (float32 temporaries: 512 KB)
 
 
+def _zero_slopes(field: LambdaField) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """``(start, rise)`` per interval of keyed directions when λ(φ) is a smooth step in each.
+
+    The field is a periodic PCHIP; its slope at a key is 0 wherever the neighbouring
+    secants do not have the same sign (a local extreme, or a flat side). When that holds
+    at every key (always with two keys), each interval is the cubic Hermite piece with
+    zero end slopes, ``λ = v_i + (v_{i+1} - v_i)·(3s² - 2s³)``: linear in the values,
+    so a frame needs no table over φ. None otherwise, or for more than 255 keys.
+    """
+    v = np.asarray(field.values, dtype=np.float64)
+    if len(v) < 2 or len(v) > 255:
+        return None
+    nxt = np.roll(v, -1)
+    d = nxt - v  # secant signs (the angle steps are positive)
+    prev = np.roll(d, 1)
+    if np.any((np.sign(d) == np.sign(prev)) & (d != 0) & (prev != 0)):
+        return None
+    return v, d
+
+
 class _Plane:
     """The fixed per-sample quantities of one output plane (see the module docstring)."""
 
@@ -65,12 +85,9 @@ class _Plane:
         self.shape = (H, W)
         self.ex, self.ey = ex, ey  # normalized offsets, for λ at each sample's own angle
         self.hyp = np.hypot(ex[None, :], ey[:, None]).astype(np.float32)  # ρ/k
-        phi = np.mod(np.arctan2(-ey[:, None], ex[None, :]), 2.0 * math.pi)
-        # λ(φ) is read from a table over φ at each sample's (fixed) angle index. The table
-        # has its row twice and the samples read row 0 (weight 1): with one row every read
-        # would take OpenCV's slow border path (~1.6x the time).
-        a = (phi * (ANGLE_SAMPLES / (2.0 * math.pi))).astype(np.float32)
-        self.angle_maps = (a, np.zeros_like(a))
+        self._angle_maps: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
+        self._steps: tuple[tuple[float, ...], NDArray[np.uint8], NDArray[np.float32]] | None
+        self._steps = None
         # Source = base + d·m in this plane's own pixel coordinates (layout offsets out).
         self.base_x = (cam.cx - layout.offset_x) / layout.sub_x
         self.base_y = (cam.cy - layout.offset_y) / layout.sub_y
@@ -82,6 +99,39 @@ class _Plane:
         self.hi_x = (cam.width - 0.5 + eps - layout.offset_x) / layout.sub_x
         self.lo_y = (-0.5 - eps - layout.offset_y) / layout.sub_y
         self.hi_y = (cam.height - 0.5 + eps - layout.offset_y) / layout.sub_y
+
+    def phi(self) -> NDArray[np.float64]:
+        """Each sample's direction φ in [0, 2π) (radians, 0 right, π/2 up), (H, W)."""
+        return np.mod(np.arctan2(-self.ey[:, None], self.ex[None, :]), 2.0 * math.pi)
+
+    @property
+    def angle_maps(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Float maps reading a table over φ at each sample's angle index (made once).
+
+        The table has its row twice and the samples read row 0 (weight 1): with one row
+        every read would take OpenCV's slow border path (~1.6x the time).
+        """
+        if self._angle_maps is None:
+            a = (self.phi() * (ANGLE_SAMPLES / (2.0 * math.pi))).astype(np.float32)
+            self._angle_maps = (a, np.zeros_like(a))
+        return self._angle_maps
+
+    def steps(self, angles_deg: tuple[float, ...]) -> tuple[NDArray[np.uint8],
+                                                           NDArray[np.float32]]:
+        """Per sample: the interval ``i`` of the keyed directions its angle lies in, and
+        ``h = 3s² - 2s³`` of its position ``s`` in it (made once per set of directions)."""
+        if self._steps is None or self._steps[0] != angles_deg:
+            deg = np.degrees(self.phi())
+            a = np.asarray(angles_deg)
+            ext = np.concatenate([a, [a[0] + 360.0]])
+            i = np.searchsorted(a, deg, side="right") - 1  # -1: before the first key
+            below = i < 0
+            i[below] = len(a) - 1
+            lo = ext[i] - np.where(below, 360.0, 0.0)
+            sfrac = (deg - lo) / (ext[i + 1] - ext[i])
+            h = (sfrac * sfrac * (3.0 - 2.0 * sfrac)).astype(np.float32)
+            self._steps = (angles_deg, i.astype(np.uint8), h)
+        return self._steps[1], self._steps[2]
 
 
 class DirectionTable:
@@ -207,6 +257,11 @@ class DirectionTable:
         """
         field: LambdaField = tf.lam
         k = tf.zoom / tf.R
+        steps = _zero_slopes(field)
+        if steps is not None:  # λ exact at every sample, from the smooth steps
+            start, rise = steps
+            return self._grids(tf, k, None, ((start - self.lo) * self._lam_scale,
+                                             rise * self._lam_scale))
         row = np.asarray(field(self._angles), dtype=np.float64)
         # What reading λ between the table's angles can miss: linear interpolation (|Δ²|/8,
         # doubled for safety) and OpenCV's placing of a read to 1/32 of a bin (|Δ|/64).
@@ -218,6 +273,15 @@ class DirectionTable:
             self.exact_lambda_frames += 1
         lam_row = ((np.clip(row, self.lo, self.hi) - self.lo) * self._lam_scale)
         lam_row = np.repeat(lam_row.astype(np.float32)[None, :], 2, axis=0)
+        return self._grids(tf, k, None if per_sample else lam_row, None)
+
+    def _grids(self, tf: ViewTransform, k: float, lam_row: NDArray[np.float32] | None,
+               steps: tuple[NDArray[np.float64], NDArray[np.float64]] | None
+               ) -> tuple[RemapGrid, ...]:
+        """The grids with λ from the φ table ``lam_row``, from the keys' smooth steps
+        ``steps`` (λ index at each interval's start and its rise), or, with neither, from
+        the field at every sample."""
+        field = tf.lam
         scale = k * self._rho_scale
         out = []
         for pl in self.planes:
@@ -225,8 +289,11 @@ class DirectionTable:
             if pl.rho_idx is None or pl.rho_idx[0] != scale:  # the same for a fixed zoom
                 pl.rho_idx = (scale, pl.hyp * np.float32(scale))
             lam_all = None
-            if per_sample:  # too steep for the table: λ at each sample's own angle
-                lam = field(np.arctan2(-pl.ey[:, None], pl.ex[None, :]))
+            if steps is not None:
+                idx, h = pl.steps(field.angles_deg)
+                start, rise = (v.astype(np.float32) for v in steps)
+            elif lam_row is None:  # too steep for the table: λ at each sample's own angle
+                lam = field(pl.phi())
                 lam_all = ((np.clip(lam, self.lo, self.hi) - self.lo)
                            * self._lam_scale).astype(np.float32)
             # u = base + (d·k)·S: the zoom folded into the 1-D offsets. Samples past ρ = 1
@@ -240,7 +307,13 @@ class DirectionTable:
             band = max(1, _BAND_PIXELS // max(W, 1))  # rows whose temporaries stay in cache
             for r0 in range(0, H, band):
                 r1 = min(H, r0 + band)
-                if lam_all is None:
+                if steps is not None:
+                    ib = idx[r0:r1]
+                    lam_idx = np.take(rise, ib)
+                    lam_idx *= h[r0:r1]
+                    lam_idx += np.take(start, ib)
+                elif lam_all is None:
+                    assert lam_row is not None
                     lam_idx = cv2.remap(lam_row, pl.angle_maps[0][r0:r1],
                                         pl.angle_maps[1][r0:r1], cv2.INTER_LINEAR,
                                         borderMode=cv2.BORDER_REPLICATE)
