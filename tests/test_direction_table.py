@@ -131,6 +131,39 @@ def test_smooth_steps_are_recognised_and_exact() -> None:
     np.testing.assert_allclose(lam, f(np.radians(deg)), rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("size", [(160, 90), (97, 61)])
+def test_fields_symmetric_about_the_horizontal_axis_mirror_rows(size: tuple[int, int]
+                                                                ) -> None:
+    # λ(-φ) = λ(φ) with a centred principal point: the bottom rows are the top rows
+    # mirrored (same x, y' = 2 c_y - y), computed once; the grids of computing them all.
+    from zbvideo.direction_table import _mirror_symmetric
+
+    w, h = size
+    field = LambdaField((0.0, 180.0), (0.0, 1.0))
+    assert _mirror_symmetric(field)
+    assert _mirror_symmetric(LambdaField((40.0, 180.0, 320.0), (0.3, 1.0, 0.3)))
+    assert not _mirror_symmetric(LambdaField((40.0, 180.0, 320.0), (0.3, 1.0, 0.4)))
+    layouts = (FULL, CHROMA)
+    tf = _tf(field, w, h, 130.0, Framing.FIT)
+    tab = DirectionTable(tf, layouts, (0.0, 1.0))
+    assert tab.planes[0].mirror_y  # (4:2:0 chroma rows of an odd height are not symmetric)
+    mirrored = tab.grids(tf)
+    for pl in tab.planes:
+        pl.mirror_y = False
+    direct = tab.grids(tf)
+    for a, b in zip(mirrored, direct, strict=True):
+        # Equal to float32 rounding (the lattice mirrors to 1e-9, 2c - y rounds once more).
+        np.testing.assert_allclose(a.map_x, b.map_x, rtol=0, atol=1e-4)
+        np.testing.assert_allclose(a.map_y, b.map_y, rtol=0, atol=1e-4)
+        assert (a.valid is None) == (b.valid is None)
+        if a.valid is not None:
+            np.testing.assert_array_equal(a.valid, b.valid)
+    assert _check(tab, tf, layouts) <= TOL_PX
+    # An off-centre principal point does not mirror.
+    off = _tf(field, w, h, 130.0, Framing.FIT, principal=(w / 2, h / 3))
+    assert not DirectionTable(off, layouts, (0.0, 1.0)).planes[0].mirror_y
+
+
 def test_refuses_what_it_cannot_serve() -> None:
     tf = _tf(LambdaField((0.0, 180.0), (0.0, 1.0)), 32, 18, 100.0, Framing.CORNERS)
     with pytest.raises(ValueError, match="within"):

@@ -71,6 +71,12 @@ def _zero_slopes(field: LambdaField) -> tuple[NDArray[np.float64], NDArray[np.fl
     return v, d
 
 
+def _mirror_symmetric(field: LambdaField) -> bool:
+    """True when ``λ(-φ) = λ(φ)``: the keys mirrored about the horizontal axis are the keys."""
+    keys = {(round(a % 360.0, 9), v) for a, v in zip(field.angles_deg, field.values, strict=True)}
+    return keys == {(round(-a % 360.0, 9) % 360.0, v) for a, v in keys}
+
+
 class _Plane:
     """The fixed per-sample quantities of one output plane (see the module docstring)."""
 
@@ -99,6 +105,12 @@ class _Plane:
         self.hi_x = (cam.width - 0.5 + eps - layout.offset_x) / layout.sub_x
         self.lo_y = (-0.5 - eps - layout.offset_y) / layout.sub_y
         self.hi_y = (cam.height - 0.5 + eps - layout.offset_y) / layout.sub_y
+        # Rows mirror about the principal point (a centred one, no vertical crop offset):
+        # a field with λ(-φ) = λ(φ) then needs only the top half computed.
+        scale_y = float(np.abs(self.dy).max(initial=0.0)) or 1.0
+        self.mirror_y = bool(
+            np.allclose(self.dy[::-1], -self.dy, rtol=0.0, atol=1e-9 * scale_y)
+            and abs(0.5 * (self.lo_y + self.hi_y) - self.base_y) <= 1e-9 * max(1.0, H))
 
     def phi(self) -> NDArray[np.float64]:
         """Each sample's direction φ in [0, 2π) (radians, 0 right, π/2 up), (H, W)."""
@@ -283,9 +295,11 @@ class DirectionTable:
         the field at every sample."""
         field = tf.lam
         scale = k * self._rho_scale
+        sym = _mirror_symmetric(field)
         out = []
         for pl in self.planes:
             H, W = pl.shape
+            rows = (H + 1) // 2 if sym and pl.mirror_y else H  # the rest mirrors
             if pl.rho_idx is None or pl.rho_idx[0] != scale:  # the same for a fixed zoom
                 pl.rho_idx = (scale, pl.hyp * np.float32(scale))
             lam_all = None
@@ -305,8 +319,8 @@ class DirectionTable:
             map_y = np.empty((H, W), np.float32)
             ok = np.empty((H, W), np.uint8)
             band = max(1, _BAND_PIXELS // max(W, 1))  # rows whose temporaries stay in cache
-            for r0 in range(0, H, band):
-                r1 = min(H, r0 + band)
+            for r0 in range(0, rows, band):
+                r1 = min(rows, r0 + band)
                 if steps is not None:
                     ib = idx[r0:r1]
                     lam_idx = np.take(rise, ib)
@@ -327,6 +341,11 @@ class DirectionTable:
                 my += np.float32(pl.base_y)
                 cv2.inRange(mx, pl.lo_x, pl.hi_x, dst=ok[r0:r1])
                 cv2.bitwise_and(ok[r0:r1], cv2.inRange(my, pl.lo_y, pl.hi_y), dst=ok[r0:r1])
+            if rows < H:  # sample (H-1-j, i) is (j, i) mirrored: same x, y' = 2·c_y - y
+                n = H - rows
+                map_x[rows:] = map_x[:n][::-1]
+                np.subtract(np.float32(2.0 * pl.base_y), map_y[:n][::-1], out=map_y[rows:])
+                ok[rows:] = ok[:n][::-1]
             valid = None
             if cv2.countNonZero(ok) < ok.size:
                 valid = ok != 0
