@@ -103,7 +103,8 @@ _CHECK_AT = tuple(j / 8 for j in range(1, 8))
 #: Newton steps of :func:`_eq1_radius` from a start near the root (else the exact solver).
 _RADIUS_STEPS = 5
 
-#: Step in λ of the finite differences that give the maps' λ-derivatives.
+#: Step in λ of the finite differences that give d(k²)/dλ (and, with a lens, the maps'
+#: λ-derivatives; without one they are exact, :func:`_eq1_lambda_slope`).
 _LAMBDA_STEP = 1e-4
 
 #: Node intervals narrower than this that still miss the tolerance get exact grids.
@@ -1300,10 +1301,10 @@ class GridSchedule:
         """``k_λ²`` and its λ-derivative at the nodes, for the per-frame mask beyond ρ = 1.
 
         Fit and hfov framing change the zoom with λ, and an exact zoom costs a search over
-        the picture's boundary (about 1 ms at 720p). Between two nodes ``k_λ²`` is instead
-        the cubic Hermite interpolant of the nodes' values and λ-derivatives (the same
-        finite differences as the maps), checked against the exact value at the interval's
-        check points (whose transformations the node choice has already made): intervals
+        the picture's boundary. Between two nodes ``k_λ²`` is instead the cubic Hermite
+        interpolant of the nodes' values and λ-derivatives (:meth:`_k2_slope`, which the
+        maps' derivatives use too), checked against the exact value at the interval's
+        check points (whose zooms the node choice has already found): intervals
         where the relative error exceeds :data:`_K2_REL` compute it exactly per frame. A
         k² that is the same at every node (corners framing: ``1/R²`` for every λ) is used
         as it is.
