@@ -525,9 +525,10 @@ class ViewTransform:
         Returns
         -------
         numpy.ndarray of float64, shape (n,)
-            ``replace(self, lam=LambdaField.constant(λ)).zoom`` for each λ, bit for bit;
-            fit framing without a lens or profile is evaluated for all λ at once (one
-            boundary search costs about 0.4 ms at 720p otherwise).
+            ``replace(self, lam=LambdaField.constant(λ)).zoom`` for each λ, bit for bit.
+            Fit framing without a lens or profile is searched for all λ at once, on the few
+            boundary samples that can be extreme (:func:`_fit_candidates`): microseconds
+            per λ instead of a transformation's 0.4 ms search at 720p.
         """
         lams = np.asarray(lams, dtype=np.float64).reshape(-1)
         if self.framing is Framing.CORNERS:
