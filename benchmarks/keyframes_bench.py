@@ -11,6 +11,12 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/keyframes_bench.py --size 1920x1080 --frames 120
     .venv/bin/python benchmarks/keyframes_bench.py --framing fit --repeat 5
+    .venv/bin/python benchmarks/keyframes_bench.py --directions   # λ per direction
+
+With ``--directions`` λ is keyed per direction instead (0° from 0 to 1 over the clip,
+180° held at 0: the issue's ``directions = { 0 = 0.0, 180 = 1.0 }`` form) and the
+static job holds the midpoint field (0° at 0.5, 180° at 0), which builds its exact
+per-direction grid once.
 """
 
 from __future__ import annotations
@@ -48,13 +54,22 @@ def main() -> int:
     ap.add_argument("--hfov", type=float, default=120.0)
     ap.add_argument("--repeat", type=int, default=3, help="runs of each job (default 3)")
     ap.add_argument("--null", action="store_true", help="decode and correct, encode nothing")
+    ap.add_argument("--directions", action="store_true",
+                    help="key λ per direction (0°: 0 → 1, 180°: 0) instead of one global λ")
     a = ap.parse_args()
     w, h = (int(v) for v in a.size.lower().split("x"))
     end = Fraction(a.frames - 1, a.rate)
-    kf = Keyframes.parse(f"[[key]]\ntime = 0\nlambda = 0.0\n[[key]]\ntime = {float(end)!r}\n"
-                         "lambda = 1.0\n", "bench")
-    corr = Correction(camera=CameraSpec(hfov=a.hfov), framing=Framing(a.framing),
-                      lam=LambdaField.constant(0.5))
+    if a.directions:
+        kf = Keyframes.parse(
+            "[[key]]\ntime = 0\nlambda = 0.0\ndirections = { 0 = 0.0, 180 = 0.0 }\n"
+            f"[[key]]\ntime = {float(end)!r}\nlambda = 0.0\n"
+            "directions = { 0 = 1.0, 180 = 0.0 }\n", "bench")
+        static = LambdaField((0.0, 180.0), (0.5, 0.0))
+    else:
+        kf = Keyframes.parse(f"[[key]]\ntime = 0\nlambda = 0.0\n[[key]]\n"
+                             f"time = {float(end)!r}\nlambda = 1.0\n", "bench")
+        static = LambdaField.constant(0.5)
+    corr = Correction(camera=CameraSpec(hfov=a.hfov), framing=Framing(a.framing), lam=static)
     jobs = (("static", None), ("keyframed", kf))
     times: dict[str, list[float]] = {name: [] for name, _ in jobs}
     cpus: dict[str, list[float]] = {name: [] for name, _ in jobs}
@@ -83,7 +98,8 @@ def main() -> int:
               f"{s.get('keyframes', {})}")
     pairs = [k / s for s, k in zip(times["static"], times["keyframed"], strict=True)]
     enc = "null" if a.null else f"{a.codec} {a.encoder_preset}"
-    print(f"{w}x{h}, {a.frames} frames, {enc}, hfov {a.hfov:g}, framing {a.framing}: "
+    what = "λ per direction" if a.directions else "global λ"
+    print(f"{w}x{h}, {a.frames} frames, {enc}, hfov {a.hfov:g}, framing {a.framing}, {what}: "
           f"keyframed / static = {med['keyframed'] / med['static']:.3f} (medians; per pair "
           f"{min(pairs):.3f}–{max(pairs):.3f}; budget 1.25); cpu time "
           f"{cpu['keyframed'] / cpu['static']:.3f}")
