@@ -171,14 +171,15 @@ def test_refuses_what_it_cannot_serve() -> None:
 
 
 def test_directional_keyframed_clip_through_the_cli(tmp_path, run_cli) -> None:
-    """λ per direction keyed over a clip: the first and last frames are the static
-    ``--lambda-at`` corrections of the two keys (frame checksums, FFV1), the frames
-    between come from the table (``grids_tabulated``), and λ changes them."""
+    """λ per direction keyed over a clip: every frame comes from the table
+    (``grids_tabulated``, no exact grid built), the first and last frames are the static
+    ``--lambda-at`` corrections of the two keys up to the table's tolerance (FFV1 output
+    compared sample by sample: a shift ≤ 0.05 px moves a sample by a fraction of the
+    local contrast), and λ changes the frames between."""
     import json
 
+    import av
     from media import make_clip
-
-    from zbvideo.io.checksum import frame_checksums
 
     clip = tmp_path / "in.mkv"
     make_clip(clip, codec="ffv1", size=(96, 64), n_frames=30, rate=25)
@@ -188,15 +189,29 @@ def test_directional_keyframed_clip_through_the_cli(tmp_path, run_cli) -> None:
     geo = ["--hfov", "120", "--codec", "ffv1", "--framing", "fit", "--quiet"]
     r = run_cli("correct", clip, "-o", tmp_path / "k.mkv", "--keyframes", kf, *geo, "--json")
     assert r.returncode == 0, r.stderr
-    summary = json.loads(r.stdout)["keyframes"]
-    assert summary["mode"] == "table" and summary["grids_tabulated"] == 28
+    out = json.loads(r.stdout)
+    summary = out["keyframes"]
+    assert summary["mode"] == "table" and summary["grids_tabulated"] == 30
+    assert out["grids_built"] == 0
     for name, at in (("a", "0:0,180:0"), ("b", "0:1,180:0.2")):
         r = run_cli("correct", clip, "-o", tmp_path / f"{name}.mkv", "--lambda-at", at, *geo)
         assert r.returncode == 0, r.stderr
-    k = frame_checksums(tmp_path / "k.mkv").md5s()
-    a = frame_checksums(tmp_path / "a.mkv").md5s()
-    b = frame_checksums(tmp_path / "b.mkv").md5s()
-    assert k[0] == a[0] and k[-1] == b[-1] and k[15] not in (a[15], b[15])
+
+    def luma(path):
+        with av.open(str(path)) as c:
+            return [f.to_ndarray(format="gray").astype(int) for f in c.decode(video=0)]
+
+    k, a, b = luma(tmp_path / "k.mkv"), luma(tmp_path / "a.mkv"), luma(tmp_path / "b.mkv")
+    # A source moved by δ px changes an interpolated sample by at most about δ times the
+    # range of its 3×3 neighbourhood; δ ≤ 0.05 px (tolerance) + 1/32 px (fixed-point
+    # placing), so 0.1 × range, plus 1 code of rounding.
+    import cv2
+
+    for got, want in ((k[0], a[0]), (k[-1], b[-1])):
+        w8, ker = want.astype(np.uint8), np.ones((3, 3), np.uint8)
+        local = cv2.dilate(w8, ker).astype(int) - cv2.erode(w8, ker).astype(int)
+        assert (np.abs(got - want) <= 0.1 * local + 1).all()
+    assert np.abs(k[15] - a[15]).max() > 8 and np.abs(k[15] - b[15]).max() > 8
 
 
 def test_a_field_too_steep_for_the_angle_table_reads_lambda_per_sample(

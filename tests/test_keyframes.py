@@ -419,10 +419,10 @@ def test_held_stretches_reuse_the_grids() -> None:
     assert changed and g is not g0 and s.grids_blended == 1 and s.grids_built > built
 
 
-def test_per_direction_keyframes_read_one_table_and_keys_are_exact() -> None:
-    # λ per direction over time: frames between keys come from the S(ρ, λ) table
-    # (zbvideo.direction_table) within the tolerance of their exact grids; frames at a
-    # key's λ (and the holds before the first and after the last key) are exact.
+def test_per_direction_keyframes_read_one_table() -> None:
+    # λ per direction over time: every frame, key frames and holds included, comes from
+    # the S(ρ, λ) table (zbvideo.direction_table) within the tolerance of its exact grid;
+    # no exact grid is solved, and a held field reuses its grids.
     track = track_of("[[key]]\ntime = 0\nlambda = 0\ndirections = { 0 = 0.0, 180 = 1.0 }\n"
                      "[[key]]\ntime = 1\nlambda = 0.5\n")
     tf_for = _transform_for(Framing.FIT)
@@ -433,13 +433,10 @@ def test_per_direction_keyframes_read_one_table_and_keys_are_exact() -> None:
         grids, _ = s.grids_at(t)
         tf = tf_for(track.field_at(t))
         for g, lay in zip(grids, s.layouts, strict=True):
-            exact = build_grid(tf, lay)
-            if n in (0, 25, 40):  # key values: the exact grid itself
-                assert np.array_equal(g.map_x, exact.map_x)
-                assert np.array_equal(g.map_y, exact.map_y)
-            else:
-                assert grid_distance(g, exact) <= TOLERANCE_PX
-    assert s.grids_tabulated == 3 and s.describe()["mode"] == "table"
+            assert grid_distance(g, build_grid(tf, lay)) <= TOLERANCE_PX
+    held, changed = s.grids_at(Fraction(41, 25))
+    assert not changed and held is grids  # after the last key λ holds: same grids
+    assert s.grids_tabulated == 5 and s.grids_built == 0 and s.describe()["mode"] == "table"
 
 
 def test_per_direction_keyframes_with_a_lens_build_exact_grids() -> None:

@@ -906,7 +906,7 @@ class GridSchedule:
         Frames served with grids interpolated from two nodes.
     grids_tabulated : int
         Frames served from the per-direction table
-        (:class:`~zbvideo.direction_table.DirectionTable`; frames at a key's λ are exact).
+        (:class:`~zbvideo.direction_table.DirectionTable`), key frames included.
     nodes : tuple of float
         The λ nodes (empty unless ``mode`` is ``"blend"``).
     mode : str
@@ -946,7 +946,6 @@ class GridSchedule:
         self.grids_blended = 0
         self.grids_tabulated = 0  # frames served by the per-direction table (mode "table")
         self._table: Any = None  # the DirectionTable, made with the first frame that needs it
-        self._key_fields: frozenset[LambdaField] = frozenset()
         self._max_nodes = max(2, int(max_nodes_cached))
         self._exact: OrderedDict[LambdaField, tuple[RemapGrid, ...]] = OrderedDict()
         self._node_maps: OrderedDict[int, _NodeMaps] = OrderedDict()
@@ -986,9 +985,8 @@ class GridSchedule:
                 self._setup_blend()
         elif self._radial() and getattr(self._tf0, "lens", None) is None:
             # λ per direction over time: each sample's source stays on its ray, at a distance
-            # read from one table over ρ and λ (zbvideo.direction_table); key frames exact.
+            # read from one table over ρ and λ (zbvideo.direction_table), for every frame.
             self.mode = "table"
-            self._key_fields = frozenset(self._field(row) for row in self.track.values)
         else:
             self.mode = "exact"
 
@@ -1597,7 +1595,9 @@ class GridSchedule:
         return self._interval(lam) not in self._exact_intervals
 
     def _table_served(self, field: LambdaField) -> bool:
-        return self.mode == "table" and field not in self._key_fields
+        # Every frame, key frames too: within the tolerance like the others, and no exact
+        # per-sample solve (0.3 s a 720p frame) for any of them.
+        return self.mode == "table"
 
     def _table_grids(self, field: LambdaField) -> tuple[RemapGrid, ...]:
         """A frame's grids from the per-direction table (built on first use)."""
