@@ -11,18 +11,20 @@ its direction:
 
 with ``k = zoom/R`` (the framing's), ``r`` the plane radius solving Equation 1 and
 ``S(0, λ) = 1/ρ'(0)``. :class:`DirectionTable` tabulates ``S`` once per job over ρ ∈
-[0, 1] and the λ range of the clip, and makes each frame's grids with three OpenCV
-passes: λ(φ) of the frame's field looked up per sample from a table over φ (the
-samples' directions are fixed), ``S`` looked up bilinearly in (ρ, λ), and the two
-multiply-adds above. ρ > 1 lies beyond the input's corner circle (``r > R``) and is
-never shown.
+[0, 1] and the λ range of the clip, and makes each frame's grids in cache-sized row
+bands: λ of each sample (exactly, from the keys' smooth steps, when every key of the
+field is a local extreme or flat, as with two keys; else read from a table of the
+frame's λ(φ) at the samples' fixed angles), ``S`` looked up bilinearly in (ρ, λ) with
+OpenCV, and the two multiply-adds above. A field with λ(-φ) = λ(φ) and a centred
+principal point computes the top rows and mirrors the rest. ρ > 1 lies beyond the
+input's corner circle (``r > R``) and is never shown.
 
 Accuracy: OpenCV's bilinear lookup places a coordinate to 1/32 of a cell, so the
 table's resolution is chosen (and checked on random points against the exact
 solution) so that its lookup error stays under :data:`TABLE_BUDGET_PX` of the source
-position; the λ(φ) table is fine enough that its own error is smaller still. The
-keyframe tests compare every frame with its exact grid (≤ 0.05 px on samples both
-show).
+position. Reading λ(φ) from its table may add at most :data:`LAMBDA_BUDGET_PX` (bounded
+per frame from the table's differences; a steeper field evaluates λ at every sample).
+The tests compare frames with their exact grids (≤ 0.05 px on samples both show).
 """
 
 from __future__ import annotations
