@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from zbvideo.direction_table import TABLE_BUDGET_PX, DirectionTable
 from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.grid import FULL, PlaneLayout, build_grid
-from zbvideo.geometry.projection import LambdaField, inverse_r
+from zbvideo.geometry.projection import LambdaField, inverse_r, inverse_theta
 from zbvideo.geometry.transform import Framing, ViewTransform
 from zbvideo.settings import Correction
 
@@ -36,8 +36,15 @@ def _unmasked_source(tf: ViewTransform, layout: PlaneLayout) -> tuple[np.ndarray
                             layout.sub_y * np.arange(H) + layout.offset_y)
     ex, ey = ((p - cam.cx) / cam.fx)[None, :], ((q - cam.cy) / cam.fy)[:, None]
     k = tf.zoom / tf.R
-    rho = k * np.hypot(ex, ey)
+    hyp = np.hypot(ex, ey)
+    rho = k * hyp
     lam = tf.lam(np.arctan2(-ey, ex))
+    if tf.lens is not None:  # the lens's own projection of the ray at θ(ρ, λ)
+        theta = inverse_theta(np.minimum(rho, 1.0), lam, tf.theta_max)
+        c = np.where(hyp > 0, ex / np.where(hyp > 0, hyp, 1), 1.0)
+        sn = np.where(hyp > 0, ey / np.where(hyp > 0, hyp, 1), 0.0)
+        u, v = tf.lens.project(theta, c, sn)
+        return u, v, rho
     r = inverse_r(np.minimum(rho, 1.0), lam, tf.R)
     d0 = lam / tf.R + (1 - lam) / (2 * math.tan(tf.theta_max / 2))
     m = np.where(rho > 0, k * r / np.where(rho > 0, rho, 1), k / d0)
@@ -164,10 +171,36 @@ def test_fields_symmetric_about_the_horizontal_axis_mirror_rows(size: tuple[int,
     assert not DirectionTable(off, layouts, (0.0, 1.0)).planes[0].mirror_y
 
 
+@pytest.mark.parametrize("framing", [Framing.CORNERS, Framing.FIT])
+def test_a_radial_lens_within_tolerance(framing: Framing) -> None:
+    # The shipped GoPro HERO9 profile (Kannala-Brandt, radial): S = rd(θ(ρ, λ))/ρ.
+    from dataclasses import replace
+
+    from zbvideo.io.calibration import load_calibration
+    from zbvideo.presets import shipped_dir
+
+    lens = load_calibration(shipped_dir() / "lenses" / "GoPro_HERO9_Black_Wide_16by9.json")
+    corr = Correction(lens=lens, framing=framing)
+    layouts = (FULL, CHROMA)
+    mk = lambda vals: replace(corr, lam=LambdaField((0.0, 180.0), vals)).transform(160, 90)  # noqa: E731
+    tab = DirectionTable(mk((0.0, 1.0)), layouts, (0.0, 1.0))
+    assert tab.error_px <= TABLE_BUDGET_PX
+    for vals in [(0.0, 1.0), (0.5, 0.2), (1.0, 0.0)]:
+        assert _check(tab, mk(vals), layouts) <= TOL_PX
+
+
 def test_refuses_what_it_cannot_serve() -> None:
+    from zbvideo.geometry.lens import Calibration, Lens, LensModel
+
     tf = _tf(LambdaField((0.0, 180.0), (0.0, 1.0)), 32, 18, 100.0, Framing.CORNERS)
     with pytest.raises(ValueError, match="within"):
         DirectionTable(tf, (FULL,), (0.5, 0.2))
+    tangential = Lens(LensModel.RADTAN, 64, 36, 40.0, 40.0, 31.5, 17.5,
+                      (-0.1, 0.01, 0.002, -0.001))
+    tf = Correction(lens=Calibration(tangential),
+                    lam=LambdaField((0.0, 180.0), (0.0, 1.0))).transform(64, 36)
+    with pytest.raises(ValueError, match="radial"):
+        DirectionTable(tf, (FULL,), (0.0, 1.0))
 
 
 def test_directional_keyframed_clip_through_the_cli(tmp_path, run_cli) -> None:

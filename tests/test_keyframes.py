@@ -439,21 +439,32 @@ def test_per_direction_keyframes_read_one_table() -> None:
     assert s.grids_tabulated == 5 and s.grids_built == 0 and s.describe()["mode"] == "table"
 
 
-def test_per_direction_keyframes_with_a_lens_build_exact_grids() -> None:
-    # The table holds Equation 1 of a perspective picture; a lens maps rays its own way.
+def test_per_direction_keyframes_with_lenses() -> None:
+    # A radial lens (the shipped GoPro profile, Kannala-Brandt) keeps the table: the
+    # source's offset is rd(θ(ρ, λ)) along the sample's ray. A lens with tangential terms
+    # does not map rays radially: an exact grid per frame.
+    from zbvideo.geometry.lens import Calibration, Lens, LensModel
     from zbvideo.io.calibration import load_calibration
     from zbvideo.presets import shipped_dir
 
-    lens = load_calibration(shipped_dir() / "lenses" / "GoPro_HERO9_Black_Wide_16by9.json")
-    corr = Correction(lens=lens)
     track = track_of("[[key]]\ntime = 0\nlambda = 0\ndirections = { 0 = 0.0, 180 = 1.0 }\n"
                      "[[key]]\ntime = 1\nlambda = 0.5\n")
-    s = GridSchedule.for_correction(corr, track, 64, 36)
-    assert s.mode == "exact"
-    t = Fraction(12, 25)
-    (g,), _ = s.grids_at(t)
-    exact = build_grid(replace(corr, lam=track.field_at(t)).transform(64, 36))
-    assert np.array_equal(g.map_x, exact.map_x) and np.array_equal(g.map_y, exact.map_y)
+    gopro = load_calibration(shipped_dir() / "lenses" / "GoPro_HERO9_Black_Wide_16by9.json")
+    tangential = Lens(LensModel.RADTAN, 64, 36, 40.0, 40.0, 31.5, 17.5,
+                      (-0.1, 0.01, 0.002, -0.001))
+    for lens, mode in ((gopro, "table"), (Calibration(tangential), "exact")):
+        corr = Correction(lens=lens)
+        s = GridSchedule.for_correction(corr, track, 64, 36)
+        assert s.mode == mode
+        for n in (0, 12, 25):
+            t = Fraction(n, 25)
+            (g,), _ = s.grids_at(t)
+            exact = build_grid(replace(corr, lam=track.field_at(t)).transform(64, 36))
+            if mode == "exact":
+                assert np.array_equal(g.map_x, exact.map_x)
+                assert np.array_equal(g.map_y, exact.map_y)
+            else:
+                assert grid_distance(g, exact) <= TOLERANCE_PX
 
 
 # -- end to end ----------------------------------------------------------------------------------

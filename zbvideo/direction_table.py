@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.geometry.grid import PlaneLayout, RemapGrid
-from zbvideo.geometry.projection import LambdaField, inverse_r
+from zbvideo.geometry.projection import LambdaField, inverse_r, inverse_theta
 from zbvideo.geometry.transform import ViewTransform
 
 __all__ = ["ANGLE_SAMPLES", "LAMBDA_BUDGET_PX", "TABLE_BUDGET_PX", "DirectionTable"]
@@ -156,7 +156,8 @@ class DirectionTable:
     tf : ViewTransform
         A transformation of the job (any of its λ fields): camera, output size,
         crop and lattice are taken from it; zoom and λ come with each frame. No
-        lens and no radial profile (the perspective picture's Equation 1).
+        radial profile; a lens only if radial (its pixel radius a function of the ray
+        angle alone: then ``S = rd(θ(ρ, λ))/ρ``, the same form).
     layouts : sequence of PlaneLayout
         The output planes (as :class:`~zbvideo.keyframes.GridSchedule`'s).
     lam_range : tuple of float
@@ -173,12 +174,14 @@ class DirectionTable:
 
     def __init__(self, tf: ViewTransform, layouts: Sequence[PlaneLayout],
                  lam_range: tuple[float, float]) -> None:
-        if tf.lens is not None or tf.profile is not None:
-            raise ValueError("DirectionTable serves perspective pictures without a profile")
+        if tf.profile is not None or (tf.lens is not None and not tf.lens.is_radial):
+            raise ValueError("DirectionTable serves Equation 1 with no lens or a radial one, "
+                             "without a radial profile")
         lo, hi = float(lam_range[0]), float(lam_range[1])
         if not 0.0 <= lo <= hi <= 1.0:
             raise ValueError(f"λ range {lam_range} is not within [0, 1]")
         self.R = tf.R
+        self._tf = tf  # its lens and Θ (the same for every frame)
         self.lo, self.hi = lo, hi
         self.f_px = float(max(tf.camera.fx, tf.camera.fy))
         self.planes = tuple(_Plane(tf, lay) for lay in layouts)
@@ -208,11 +211,23 @@ class DirectionTable:
 
     # -- the table -------------------------------------------------------------------------
     def _exact(self, rho: NDArray[np.float64], lam: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``S(ρ, λ) = r/ρ`` (``1/ρ'(0)`` at ρ = 0); ρ ≤ 1."""
-        r = inverse_r(rho, lam, self.R)
-        half = math.tan(math.atan(self.R) / 2.0)
-        s0 = 1.0 / (lam / self.R + (1.0 - lam) / (2.0 * half))
+        """``S(ρ, λ)``, the source's offset from the centre over ρ (focal units); ρ ≤ 1.
+
+        No lens: ``r/ρ`` with ``r = tan θ`` solving Equation 1 (``1/ρ'(0)`` at ρ = 0). A
+        radial lens: ``rd(θ)/ρ`` with θ solving Equation 1 in angle form and ``rd`` the
+        lens's distorted radius (``rd'(0)/ρ'_θ(0)`` at ρ = 0, ``rd'(0)`` numerically).
+        """
+        tf = self._tf
         with np.errstate(invalid="ignore", divide="ignore"):
+            if tf.lens is None:
+                r = inverse_r(rho, lam, self.R)
+                half = math.tan(math.atan(self.R) / 2.0)
+                s0 = 1.0 / (lam / self.R + (1.0 - lam) / (2.0 * half))
+            else:
+                r = tf.lens.radial(inverse_theta(rho, lam, tf.theta_max))
+                eps = 1e-7
+                d0 = float(tf.lens.radial(np.array(eps))) / eps
+                s0 = d0 / tf.drho_dtheta0(lam)
             return np.where(rho > 0, r / np.where(rho > 0, rho, 1.0), s0)
 
     def _build(self, n_rho: int, n_lam: int) -> None:

@@ -911,8 +911,8 @@ class GridSchedule:
         The λ nodes (empty unless ``mode`` is ``"blend"``).
     mode : str
         ``"static"``, ``"blend"`` (a global λ over time), ``"table"`` (λ per direction
-        over time, perspective pictures) or ``"exact"`` (a grid per frame: per-direction
-        λ over time with a lens or a radial profile).
+        over time; no lens or a radial one) or ``"exact"`` (a grid per frame: per-direction
+        λ over time with a lens with tangential terms or a radial profile).
     prepare : callable or None
         ``prepare(grids) -> object``, applied to each new grid set (on the worker
         thread for frames computed ahead), e.g. the warper's conversion to
@@ -983,9 +983,10 @@ class GridSchedule:
                 self._setup = self._worker().submit(self._setup_blend)
             else:
                 self._setup_blend()
-        elif self._radial() and getattr(self._tf0, "lens", None) is None:
+        elif self._radial():
             # λ per direction over time: each sample's source stays on its ray, at a distance
-            # read from one table over ρ and λ (zbvideo.direction_table), for every frame.
+            # read from one table over ρ and λ (zbvideo.direction_table), for every frame
+            # (no lens, or a radial one).
             self.mode = "table"
         else:
             self.mode = "exact"
