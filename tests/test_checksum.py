@@ -251,7 +251,10 @@ def test_media_generators_are_deterministic(tmp_path: Path) -> None:
         d.mkdir()
         paths = [
             media.make_clip(d / "a.mkv", pattern="color_edges", audio=True, n_frames=3).path,
-            media.make_hdr10_clip(d / "h.mp4", n_frames=2, size=(64, 36)).path,
+            # ≥ 3 frames: x265 leaves its B-frame delay uninitialized when a stream ends
+            # sooner, and from the 5th encoder of a process the DTS are heap garbage that
+            # the MP4 muxer refuses (x265 issue #781, fixed upstream in PR #936).
+            media.make_hdr10_clip(d / "h.mp4", n_frames=4, size=(64, 36)).path,
             media.make_klv_clip(d / "k.ts", n_frames=2)[0].path,
         ]
         return [p.read_bytes() for p in paths]
