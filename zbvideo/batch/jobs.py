@@ -39,9 +39,13 @@ from pathlib import Path
 from typing import Any
 
 import zbvideo
+from zbvideo.color.options import RESAMPLE_MODES
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, InvalidArgumentError, ZbVideoError
-from zbvideo.presets import check_settings, load_preset, merge_settings
+from zbvideo.io.decode import CHROMA_LOCATIONS
+
+# The presets' own value checkers (the same messages for job keys as for preset keys).
+from zbvideo.presets import _choice_names, _string, check_settings, load_preset, merge_settings
 
 __all__ = [
     "MANIFEST_NAME",
@@ -61,31 +65,16 @@ _JOB = ("input", "output", "preset")
 _PATH_SETTINGS = ("keyframes", "lens")
 
 
-def _opt_string(value: object, where: str) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise ConfigError(f"{where} must be a non-empty string, not {value!r}")
-    return value
-
-
 def _opt_bool(value: object, where: str) -> bool:
     if not isinstance(value, bool):
         raise ConfigError(f"{where} must be true or false, not {value!r}")
     return value
 
 
-def _opt_choice(*names: str) -> Callable[[object, str], str]:
-    def check(value: object, where: str) -> str:
-        if value not in names:
-            raise ConfigError(f"{where} = {value!r} is not one of {', '.join(names)}")
-        return str(value)
-
-    return check
-
-
 def _opt_parsed(parse: Callable[[str], object], example: str) -> Callable[[object, str], str]:
     """A string in the command line's form, checked by the flag's own parser."""
     def check(value: object, where: str) -> str:
-        text = _opt_string(value, where)
+        text = _string(value, where)
         try:
             parse(text)
         except InvalidArgumentError as exc:
@@ -113,15 +102,14 @@ def _parse_size(text: str) -> object:
 OPTIONS: dict[str, Callable[[object, str], Any]] = {
     "size": _opt_parsed(_parse_size, 'size = "1920x1080"'),
     "crop": _opt_parsed(_parse_crop, 'crop = "0,0,1920,1080"'),
-    "pix_fmt": _opt_string,
-    "on_corrupt": _opt_choice("abort", "skip"),
-    "chroma_location": _opt_choice("left", "center", "topleft", "top", "bottomleft",
-                                   "bottom"),
+    "pix_fmt": _string,
+    "on_corrupt": _choice_names(("abort", "skip")),
+    "chroma_location": _choice_names(CHROMA_LOCATIONS[1:]),  # not "unspecified"
     "float_maps": _opt_bool,
     "copy_streams": _opt_bool,
-    "resample_in": _opt_choice("signal", "linear"),
-    "ocio_config": _opt_string,
-    "ocio_colorspace": _opt_string,
+    "resample_in": _choice_names(RESAMPLE_MODES),
+    "ocio_config": _string,
+    "ocio_colorspace": _string,
 }
 _STILL_EXT = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp", ".exr"}
 #: codec → (extensions that can hold it, the extension to use otherwise).

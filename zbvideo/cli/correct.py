@@ -14,6 +14,7 @@ from zbvideo.cli.common import (
     print_json,
 )
 from zbvideo.errors import InvalidArgumentError
+from zbvideo.io.decode import CHROMA_LOCATIONS
 from zbvideo.io.output import check_input
 from zbvideo.io.probe import is_still_image
 from zbvideo.io.stills import OUTPUT_FORMATS
@@ -64,7 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     v.add_argument("--on-corrupt", choices=["abort", "skip"], default="abort",
                    help="a damaged frame stops the job (abort, default) or is dropped (skip)")
     v.add_argument("--chroma-location", metavar="LOC",
-                   choices=["left", "center", "topleft", "top", "bottomleft", "bottom"],
+                   choices=CHROMA_LOCATIONS[1:],
                    help="chroma siting to assume instead of the file's")
     v.add_argument("--float-maps", action="store_true",
                    help="remap through float maps: faster (16-bit ~2x) but output may differ "
