@@ -36,8 +36,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from zbvideo.geometry.grid import PlaneLayout, RemapGrid
-from zbvideo.geometry.projection import LambdaField, inverse_r, inverse_theta
+from zbvideo.geometry.grid import EDGE_SLACK_PX, PlaneLayout, RemapGrid
+from zbvideo.geometry.projection import LambdaField, inverse_theta
 from zbvideo.geometry.transform import ViewTransform
 
 __all__ = ["ANGLE_SAMPLES", "LAMBDA_BUDGET_PX", "TABLE_BUDGET_PX", "DirectionTable"]
@@ -102,7 +102,7 @@ class _Plane:
         self.dx = (p - cam.cx) / layout.sub_x  # (W,) float64
         self.dy = (q - cam.cy) / layout.sub_y  # (H,)
         self.rho_idx: tuple[float, NDArray[np.float32]] | None = None  # (scale, hyp·scale)
-        eps = 1e-4  # build_grid's slack at the picture's edge (luma pixels)
+        eps = EDGE_SLACK_PX  # build_grid's (luma pixels)
         self.lo_x = (-0.5 - eps - layout.offset_x) / layout.sub_x
         self.hi_x = (cam.width - 0.5 + eps - layout.offset_x) / layout.sub_x
         self.lo_y = (-0.5 - eps - layout.offset_y) / layout.sub_y
@@ -180,7 +180,6 @@ class DirectionTable:
         lo, hi = float(lam_range[0]), float(lam_range[1])
         if not 0.0 <= lo <= hi <= 1.0:
             raise ValueError(f"λ range {lam_range} is not within [0, 1]")
-        self.R = tf.R
         self._tf = tf  # its lens and Θ (the same for every frame)
         self.lo, self.hi = lo, hi
         self.f_px = float(max(tf.camera.fx, tf.camera.fy))
@@ -220,14 +219,13 @@ class DirectionTable:
         tf = self._tf
         with np.errstate(invalid="ignore", divide="ignore"):
             if tf.lens is None:
-                r = inverse_r(rho, lam, self.R)
-                half = math.tan(math.atan(self.R) / 2.0)
-                s0 = 1.0 / (lam / self.R + (1.0 - lam) / (2.0 * half))
+                r = tf.plane_radius(rho, lam)
+                d0 = 1.0  # r = tan θ: dr/dθ = 1 at the axis
             else:
                 r = tf.lens.radial(inverse_theta(rho, lam, tf.theta_max))
                 eps = 1e-7
                 d0 = float(tf.lens.radial(np.array(eps))) / eps
-                s0 = d0 / tf.drho_dtheta0(lam)
+            s0 = d0 / tf.drho_dtheta0(lam)
             return np.where(rho > 0, r / np.where(rho > 0, rho, 1.0), s0)
 
     def _build(self, n_rho: int, n_lam: int) -> None:

@@ -40,6 +40,10 @@ __all__ = ["TABLE_TOLERANCE_PX", "PlaneLayout", "RemapGrid", "build_grid"]
 #: radial map and the exact float64 map (well below float32 resolution at 4K).
 TABLE_TOLERANCE_PX = 1e-5
 
+#: How far (input pixels) past the picture's outer pixel edge a source may lie and still be
+#: shown (sampled from the edge pixels): float32 rounding of sources exactly on the edge.
+EDGE_SLACK_PX = 1e-4
+
 #: Pixels per chunk when building a grid (keeps temporaries in cache and memory flat).
 _CHUNK_PIXELS = 1 << 16  # 64k: float64 temporaries of 512 KB stay in L2 (1080p: 48 -> 31 ms)
 
@@ -280,8 +284,9 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
             map_x[r0:r1] = cam.cx + dx[None, :] * m
             map_y[r0:r1] = cam.cy + dy[r0:r1, None] * m
         # NaN (beyond the table: rays at or past 90°) fails every comparison.
-        bad = ~((map_x >= -0.5 - 1e-4) & (map_x <= cam.width - 0.5 + 1e-4)
-                & (map_y >= -0.5 - 1e-4) & (map_y <= cam.height - 0.5 + 1e-4))
+        e = EDGE_SLACK_PX
+        bad = ~((map_x >= -0.5 - e) & (map_x <= cam.width - 0.5 + e)
+                & (map_y >= -0.5 - e) & (map_y <= cam.height - 0.5 + e))
     elif tf.lam.is_constant and tf.lens is not None:
         # Lens with tangential terms: Equation 1 is still radial, so θ(ρ²) comes from a
         # 1-D table; the lens's forward projection (closed form) is applied per pixel.
@@ -307,8 +312,9 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
             u, v = lens.project(theta, c, sn)
             map_x[r0:r1] = u
             map_y[r0:r1] = v
-            bad[r0:r1] = ~((u >= -0.5 - 1e-4) & (u <= cam.width - 0.5 + 1e-4)
-                           & (v >= -0.5 - 1e-4) & (v <= cam.height - 0.5 + 1e-4))
+            e = EDGE_SLACK_PX
+            bad[r0:r1] = ~((u >= -0.5 - e) & (u <= cam.width - 0.5 + e)
+                           & (v >= -0.5 - e) & (v <= cam.height - 0.5 + e))
     else:
         bad = np.zeros((H, W), dtype=bool)
         for r0 in range(0, H, rows):
