@@ -1564,7 +1564,7 @@ class GridSchedule:
             result = *self._last[1:], False
         else:
             grids, prep = ahead if ahead is not None else (self._compute(field), None)
-            if self._table_served(field):
+            if self.mode == "table":
                 self.grids_tabulated += 1
             if self._blend_served(field):
                 self.grids_blended += 1
@@ -1595,11 +1595,6 @@ class GridSchedule:
         self._ready()
         return self._interval(lam) not in self._exact_intervals
 
-    def _table_served(self, field: LambdaField) -> bool:
-        # Every frame, key frames too: within the tolerance like the others, and no exact
-        # per-sample solve (0.3 s a 720p frame) for any of them.
-        return self.mode == "table"
-
     def _table_grids(self, field: LambdaField) -> tuple[RemapGrid, ...]:
         """A frame's grids from the per-direction table (built on first use)."""
         if self._table is None:
@@ -1611,7 +1606,7 @@ class GridSchedule:
     def _compute(self, field: LambdaField) -> tuple[RemapGrid, ...]:
         """The grids of a λ field (blended from the nodes, or read from the per-direction
         table, where the schedule allows)."""
-        if self._table_served(field):
+        if self.mode == "table":  # every frame, key frames too (each within the tolerance)
             return self._table_grids(field)
         if self._blend_served(field):
             lam = field.values[0]
