@@ -170,6 +170,10 @@ class DirectionTable:
         ρ = 1 (copies of the last: masked samples may read them).
     error_px : float
         The largest lookup error found on the check points (source pixels).
+    px_per_lam : float
+        Source pixels a unit error of λ can move a sample by (max ``f·ρ·|∂S/∂λ|``, +10 %).
+    exact_lambda_frames : int
+        Frames whose field was too steep in φ for the angle table (λ per sample).
     """
 
     def __init__(self, tf: ViewTransform, layouts: Sequence[PlaneLayout],
