@@ -23,10 +23,10 @@ import cv2
 import numpy as np
 
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import build_grid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform
 from zbvideo.io.calibration import load_calibration
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import parse_size
 from zbvideo.warp import Interp, remap_plane, to_fixed
 

@@ -24,9 +24,10 @@ import cv2
 import numpy as np
 
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import PlaneLayout, build_grid
+from zbvideo.geometry.grid import PlaneLayout
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.static import build_grid
 from zbvideo.warp import Interp, remap_plane, to_fixed
 
 SIZES = {"1080p": (1920, 1080), "4k": (3840, 2160)}

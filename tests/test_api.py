@@ -42,7 +42,8 @@ def test_readme_example_runs_as_written(tmp_path: Path,
 
 
 def test_correct_image_matches_the_grid_path(sphere_render: Render) -> None:
-    from zbvideo.geometry import Camera, LambdaField, ViewTransform, build_grid
+    from zbvideo.geometry import Camera, LambdaField, ViewTransform
+    from zbvideo.maps.static import build_grid
     from zbvideo.warp import Interp, remap_plane
 
     img = np.ascontiguousarray(sphere_render.image)

@@ -25,9 +25,10 @@ from zbvideo.bench import (
 from zbvideo.cli.main import main
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import RemapGrid, build_grid
+from zbvideo.geometry.grid import RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.static import build_grid
 from zbvideo.warp import FixedGrid, Interp
 
 W, H = 48, 27

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from zbvideo.errors import GeometryError, InputFileError
-from zbvideo.geometry.grid import build_grid
 from zbvideo.geometry.lens import LensModel
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.io.calibration import load_calibration
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import Correction
 
 FIX = Path(__file__).parent / "fixtures" / "lenses"

@@ -20,10 +20,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from zbvideo.errors import GeometryError
-from zbvideo.geometry.grid import build_grid, max_grid_error
 from zbvideo.geometry.lens import Calibration, Lens
 from zbvideo.geometry.projection import LambdaField, inverse_theta
 from zbvideo.geometry.transform import Framing, ViewTransform
+from zbvideo.maps.static import build_grid, max_grid_error
 from zbvideo.settings import Correction
 from zbvideo.warp import Interp, remap_plane
 

@@ -16,9 +16,9 @@ from zbvideo.analysis import output_error_maps
 from zbvideo.color.images import icc_description
 from zbvideo.geometry.camera import Camera
 from zbvideo.geometry.distortion import Picture, eq1_errors, eq1_summary
-from zbvideo.geometry.grid import build_grid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.static import build_grid
 
 W, H = 96, 54
 GAP = 8  # grey columns between the halves

@@ -9,11 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from zbvideo.direction_table import TABLE_BUDGET_PX, DirectionTable
 from zbvideo.geometry.camera import CameraSpec
-from zbvideo.geometry.grid import FULL, PlaneLayout, build_grid
+from zbvideo.geometry.grid import FULL, PlaneLayout
 from zbvideo.geometry.projection import LambdaField, inverse_r, inverse_theta
 from zbvideo.geometry.transform import Framing, ViewTransform
+from zbvideo.maps.static import build_grid
+from zbvideo.maps.table import TABLE_BUDGET_PX, DirectionTable
 from zbvideo.settings import Correction
 
 TOL_PX = 0.05  # the keyframe schedule's documented tolerance (keyframes.TOLERANCE_PX)
@@ -121,7 +122,7 @@ def test_any_field_within_tolerance(hfov: float, n: int, seed: int, framing: Fra
 def test_smooth_steps_are_recognised_and_exact() -> None:
     # PCHIP's slope at a key is 0 where the neighbouring secants differ in sign: always
     # with two keys, and for alternating values; then λ(φ) = v_i + (v_{i+1}-v_i)(3s²-2s³).
-    from zbvideo.direction_table import _zero_slopes
+    from zbvideo.maps.table import _zero_slopes
 
     assert _zero_slopes(LambdaField((0.0, 180.0), (0.2, 0.9))) is not None
     assert _zero_slopes(LambdaField((0.0, 90.0, 180.0, 270.0), (0.0, 1.0, 0.3, 0.8))) is not None
@@ -143,7 +144,7 @@ def test_fields_symmetric_about_the_horizontal_axis_mirror_rows(size: tuple[int,
                                                                 ) -> None:
     # λ(-φ) = λ(φ) with a centred principal point: the bottom rows are the top rows
     # mirrored (same x, y' = 2 c_y - y), computed once; the grids of computing them all.
-    from zbvideo.direction_table import _mirror_symmetric
+    from zbvideo.maps.table import _mirror_symmetric
 
     w, h = size
     field = LambdaField((0.0, 180.0), (0.0, 1.0))
@@ -253,7 +254,7 @@ def test_a_field_too_steep_for_the_angle_table_reads_lambda_per_sample(
     # λ(φ) between the table's 8192 angles misplaces sources by 0.2 px here (about 1 px
     # at 4K); the frame evaluates λ at every sample's own angle instead (counted), and
     # stays within the tolerance. A smooth field keeps the table.
-    import zbvideo.direction_table as dt
+    import zbvideo.maps.table as dt
 
     w, h = 640, 360
     steep = LambdaField((30.0, 30.5, 31.0), (0.0, 0.5, 1.0))

@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from zbvideo.color.images import write_exr_channels
-from zbvideo.geometry.grid import build_grid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.io.calibration import load_calibration
 from zbvideo.io.maps import ffmpeg_remap_paths, stmap_array
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import Correction
 
 FIX = Path(__file__).parent / "fixtures" / "lenses"

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from zbvideo.errors import GeometryError
-from zbvideo.geometry import grid as G
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import PlaneLayout, RemapGrid, build_grid, max_grid_error
+from zbvideo.geometry.grid import PlaneLayout, RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing, ViewTransform
+from zbvideo.maps import static as S
+from zbvideo.maps.static import build_grid, max_grid_error
 
 CONST = LambdaField.constant
 
@@ -43,7 +44,7 @@ def test_table_error_small_at_small_size() -> None:
     # Without float32's large-coordinate rounding the table itself is checked: ≤ 1e-5 px plus
     # float32 half-ulp of coordinates < 256 (1.5e-5).
     tf = ViewTransform(Camera.from_hfov(256, 144, 150.0), CONST(0.3))
-    assert max_grid_error(tf, build_grid(tf)) <= G.TABLE_TOLERANCE_PX + 1.6e-5
+    assert max_grid_error(tf, build_grid(tf)) <= S.TABLE_TOLERANCE_PX + 1.6e-5
 
 
 def test_per_angle_grid_is_exact() -> None:
@@ -142,13 +143,13 @@ def test_8k_builds_in_bounded_memory() -> None:
 def test_chunking_gives_same_grid(monkeypatch: pytest.MonkeyPatch) -> None:
     tf = ViewTransform(Camera.from_hfov(200, 120, 140.0), LambdaField.parse("0:0.2,90:0.9"))
     a = build_grid(tf)
-    monkeypatch.setattr(G, "_CHUNK_PIXELS", 1000)  # 5 rows per chunk
+    monkeypatch.setattr(S, "_CHUNK_PIXELS", 1000)  # 5 rows per chunk
     b = build_grid(tf)
     np.testing.assert_array_equal(a.map_x, b.map_x)
     np.testing.assert_array_equal(a.map_y, b.map_y)
     tf = ViewTransform(Camera.from_hfov(200, 120, 140.0), CONST(0.2))
     c = build_grid(tf)
-    monkeypatch.setattr(G, "_CHUNK_PIXELS", 1 << 18)
+    monkeypatch.setattr(S, "_CHUNK_PIXELS", 1 << 18)
     d = build_grid(tf)
     np.testing.assert_array_equal(c.map_x, d.map_x)
 

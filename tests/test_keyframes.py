@@ -17,11 +17,13 @@ from media import make_clip
 
 from zbvideo.errors import ConfigError
 from zbvideo.geometry.camera import CameraSpec
-from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid, build_grid, radial_function
+from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing, ViewTransform
 from zbvideo.io.checksum import frame_checksums
-from zbvideo.keyframes import TOLERANCE_PX, GridSchedule, Keyframes, LambdaTrack
+from zbvideo.keyframes import Keyframes, LambdaTrack
+from zbvideo.maps.schedule import TOLERANCE_PX, GridSchedule
+from zbvideo.maps.static import build_grid, radial_function
 from zbvideo.settings import Correction
 
 RAMP = "[[key]]\ntime = 0.0\nlambda = 0.0\n[[key]]\ntime = 1.96\nlambda = 1.0\n"
@@ -421,7 +423,7 @@ def test_held_stretches_reuse_the_grids() -> None:
 
 def test_per_direction_keyframes_read_one_table() -> None:
     # λ per direction over time: every frame, key frames and holds included, comes from
-    # the S(ρ, λ) table (zbvideo.direction_table) within the tolerance of its exact grid;
+    # the S(ρ, λ) table (zbvideo.maps.table) within the tolerance of its exact grid;
     # no exact grid is solved, and a held field reuses its grids.
     track = track_of("[[key]]\ntime = 0\nlambda = 0\ndirections = { 0 = 0.0, 180 = 1.0 }\n"
                      "[[key]]\ntime = 1\nlambda = 0.5\n")

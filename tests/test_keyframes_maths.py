@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 
 from zbvideo.geometry.camera import CameraSpec
-from zbvideo.geometry.grid import FULL, radial_function
+from zbvideo.geometry.grid import FULL
 from zbvideo.geometry.projection import LambdaField, inverse_r, rho_of_r
 from zbvideo.geometry.transform import Framing, ViewTransform
-from zbvideo.keyframes import GridSchedule, Keyframes, _eq1_lambda_slope, _eq1_radius
+from zbvideo.keyframes import Keyframes
+from zbvideo.maps.schedule import GridSchedule, _eq1_lambda_slope, _eq1_radius
+from zbvideo.maps.static import radial_function
 from zbvideo.settings import Correction
 
 SIZE = (1280, 720)

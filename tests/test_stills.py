@@ -20,9 +20,10 @@ from hypothesis import strategies as st
 from PIL import Image, ImageCms, ImageOps, JpegImagePlugin
 
 from zbvideo.errors import GeometryError, InputFileError, OutputFileError
-from zbvideo.geometry import Camera, Crop, Framing, LambdaField, ViewTransform, build_grid
+from zbvideo.geometry import Camera, Crop, Framing, LambdaField, ViewTransform
 from zbvideo.geometry.camera import CameraSpec
 from zbvideo.io.stills import ImageInfo, check_encodable, read_image, write_image
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import Correction, correct_image
 from zbvideo.stills import correct_still_file
 from zbvideo.synth import Render, Scene, Sphere, Wall

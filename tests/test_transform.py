@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import build_grid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Crop, Framing, ViewTransform
+from zbvideo.maps.static import build_grid
 
 CONST = LambdaField.constant
 

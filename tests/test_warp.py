@@ -7,9 +7,10 @@ import pytest
 
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import RemapGrid, build_grid
+from zbvideo.geometry.grid import RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing, ViewTransform
+from zbvideo.maps.static import build_grid
 from zbvideo.warp import Interp, remap_plane, to_fixed
 
 

@@ -50,9 +50,10 @@ from numpy.typing import NDArray
 
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import RemapGrid, build_grid
+from zbvideo.geometry.grid import RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.static import build_grid
 from zbvideo.warp import FixedGrid, Interp, remap_plane, to_fixed
 
 __all__ = [

@@ -25,8 +25,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.errors import InvalidArgumentError, OutputFileError
-from zbvideo.geometry import Camera, LambdaField, ViewTransform, build_grid
+from zbvideo.geometry import Camera, LambdaField, ViewTransform
 from zbvideo.io.stills import write_image
+from zbvideo.maps.static import build_grid
 from zbvideo.synth import default_scene
 from zbvideo.warp import Interp, remap_plane
 

@@ -62,7 +62,8 @@ from zbvideo.io.encode import (
 from zbvideo.io.frames import FrameWarper, copy_frame_props
 from zbvideo.io.output import atomic_output, check_input, check_output
 from zbvideo.io.streams import add_copy_streams, copy_metadata, timecode_of
-from zbvideo.keyframes import GridSchedule, Keyframes
+from zbvideo.keyframes import Keyframes
+from zbvideo.maps.schedule import GridSchedule
 from zbvideo.progress import Progress, warn
 from zbvideo.settings import Correction
 
@@ -117,7 +118,7 @@ class VideoOptions:
         bit-identical across CPUs (see :class:`~zbvideo.io.frames.FrameWarper`).
     keyframes : Keyframes, optional
         λ over time (``--keyframes``); the grids then follow it frame by frame
-        (:class:`~zbvideo.keyframes.GridSchedule`).
+        (:class:`~zbvideo.maps.schedule.GridSchedule`).
     """
 
     codec: str | None = None

@@ -24,10 +24,11 @@ from numpy.typing import NDArray
 
 from zbvideo.errors import GeometryError, InvalidArgumentError
 from zbvideo.geometry.camera import CameraSpec
-from zbvideo.geometry.grid import RemapGrid, build_grid
+from zbvideo.geometry.grid import RemapGrid
 from zbvideo.geometry.lens import Calibration
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Crop, Framing, ViewTransform
+from zbvideo.maps.static import build_grid
 from zbvideo.warp import Interp, remap_plane
 
 if TYPE_CHECKING:

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from zbvideo.errors import GeometryError
 from zbvideo.geometry.camera import CameraSpec
-from zbvideo.geometry.grid import RemapGrid, build_grid
+from zbvideo.geometry.grid import RemapGrid
 from zbvideo.io.output import check_input, check_output
 from zbvideo.io.stills import (
     ImageInfo,
@@ -29,6 +29,7 @@ from zbvideo.io.stills import (
     with_size,
     write_image,
 )
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import Correction, apply_grid
 
 __all__ = ["correct_still_file", "remap_still", "still_correction"]

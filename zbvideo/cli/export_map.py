@@ -19,8 +19,8 @@ from pathlib import Path
 
 from zbvideo.cli.common import add_geometry_args, correction_from_args, print_json
 from zbvideo.errors import InvalidArgumentError
-from zbvideo.geometry.grid import build_grid
 from zbvideo.io.output import check_input, check_output
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import parse_size
 
 __all__ = ["register", "run"]

@@ -325,7 +325,7 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
     after = r["after"]
     ov = None
     if overlay is not None:
-        from zbvideo.geometry.grid import build_grid
+        from zbvideo.maps.static import build_grid
 
         grid = r["grid"] if r["grid"] is not None else build_grid(r["tf"])
         after, top, scale = _overlay(after, r["tf"], grid, overlay)
@@ -361,8 +361,8 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
 def _still(src_p: Path, correction: Correction | None, color: ColorOptions, ctx: Any,
            display: str | None, view: str | None) -> dict[str, Any]:
     """Before/after display pictures of a still (through the still path's correction)."""
-    from zbvideo.geometry.grid import build_grid
     from zbvideo.io.stills import read_image
+    from zbvideo.maps.static import build_grid
     from zbvideo.stills import remap_still, still_correction
 
     image, info = read_image(src_p)

@@ -40,8 +40,9 @@ from zbvideo.color.convert import ChromaResampler, YuvSpec, planes_to_rgb, rgb_t
 from zbvideo.color.processors import ColorContext, apply_rgb, color_context
 from zbvideo.color.tags import ColorTags, is_hdr
 from zbvideo.errors import InvalidArgumentError
-from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid, build_grid
+from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid
 from zbvideo.io.frames import FrameFormat, copy_frame_props, plane_view
+from zbvideo.maps.static import build_grid
 from zbvideo.warp import Interp, to_fixed
 
 if TYPE_CHECKING:  # pragma: no cover

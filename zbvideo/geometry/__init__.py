@@ -1,7 +1,7 @@
 """Pure geometry of the Zorin–Barr viewing transformation (numpy/scipy only, no media I/O)."""
 
 from zbvideo.geometry.camera import Camera, CameraSpec
-from zbvideo.geometry.grid import PlaneLayout, RemapGrid, build_grid
+from zbvideo.geometry.grid import PlaneLayout, RemapGrid
 from zbvideo.geometry.projection import (
     LambdaField,
     inverse_r,
@@ -21,7 +21,6 @@ __all__ = [
     "PlaneLayout",
     "RemapGrid",
     "ViewTransform",
-    "build_grid",
     "inverse_r",
     "inverse_t",
     "inverse_theta",

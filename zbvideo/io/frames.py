@@ -31,7 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.errors import InvalidArgumentError
-from zbvideo.geometry.grid import PlaneLayout, RemapGrid, build_grid
+from zbvideo.geometry.grid import PlaneLayout, RemapGrid
+from zbvideo.maps.static import build_grid
 from zbvideo.warp import FixedGrid, Interp, to_fixed
 
 if TYPE_CHECKING:  # pragma: no cover

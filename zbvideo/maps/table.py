@@ -159,7 +159,7 @@ class DirectionTable:
         radial profile; a lens only if radial (its pixel radius a function of the ray
         angle alone: then ``S = rd(θ(ρ, λ))/ρ``, the same form).
     layouts : sequence of PlaneLayout
-        The output planes (as :class:`~zbvideo.keyframes.GridSchedule`'s).
+        The output planes (as :class:`~zbvideo.maps.schedule.GridSchedule`'s).
     lam_range : tuple of float
         ``(lo, hi)``: every λ the frames will ask for, 0 ≤ lo ≤ hi ≤ 1.
 

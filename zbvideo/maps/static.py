@@ -1,0 +1,281 @@
+"""Static remap grids: the per-pixel source coordinates of one transformation, built once.
+
+A :class:`RemapGrid` holds read-only float32 ``map_x``/``map_y`` arrays in the
+layout ``cv2.remap`` takes, plus a mask of output samples that show nothing.
+Grids exist per *plane*: the full-resolution plane and subsampled chroma planes
+(:class:`PlaneLayout`), whose samples sit at the luma positions given by the
+chroma siting (DESIGN.md §2), so colour stays on luma.
+
+For a constant λ the transformation is radial: the source of an output sample
+is ``c + (p - c) · M(ρ²)``. ``M`` is solved exactly (Newton, see
+:mod:`~zbvideo.geometry.projection`) on a 1-D table in ρ², refined until
+linear interpolation in the table is within :data:`TABLE_TOLERANCE_PX` of the
+exact map everywhere on the frame; then each pixel costs a few multiply-adds.
+A per-direction λ is solved exactly per pixel. A radial profile in place of
+Equation 1 (:attr:`ViewTransform.profile`, the optimal minimax map) takes the
+same table path with its own inverse.
+
+With a radially symmetric real lens (Kannala–Brandt fisheye, radial-only
+radtan, the ideal fisheyes) the composite map (Equation 1 inverse, then the
+lens) is still radial, ``M(ρ²) = k · rd(θ(ρ)) / ρ``, and takes the same table
+path; with tangential terms the Equation 1 inverse θ(ρ²) is tabulated the same
+way and the lens's closed-form projection is applied per pixel.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from zbvideo.geometry.grid import EDGE_SLACK_PX, FULL, PlaneLayout, RemapGrid
+from zbvideo.geometry.projection import inverse_theta
+from zbvideo.geometry.transform import ViewTransform
+
+__all__ = ["TABLE_TOLERANCE_PX", "build_grid", "max_grid_error", "radial_function"]
+
+#: Largest difference, in input pixels, allowed between the table-interpolated
+#: radial map and the exact float64 map (well below float32 resolution at 4K).
+TABLE_TOLERANCE_PX = 1e-5
+
+#: Pixels per chunk when building a grid (keeps temporaries in cache and memory flat).
+_CHUNK_PIXELS = 1 << 16  # 64k: float64 temporaries of 512 KB stay in L2 (1080p: 48 -> 31 ms)
+
+
+def radial_function(tf: ViewTransform) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
+    """The exact radial map ``M(s)`` of a constant-λ transformation with a radial lens or none.
+
+    The source of an output sample is ``c + (p - c) · M(s)`` with ``s = ρ²`` (see the
+    module docstring). Solved per value (Newton, float64, about 1e-15 relative).
+
+    Parameters
+    ----------
+    tf : ViewTransform
+        A transformation with a constant λ and no lens or a radially symmetric one.
+
+    Returns
+    -------
+    callable
+        ``M(s)`` for an array of ``s = ρ² ≥ 0`` (float64, any shape); NaN where the
+        ray is at or past 90° (or beyond the lens's reach).
+    """
+    lam = tf.lam.values[0]
+    k = tf.zoom / tf.R
+    lens = tf.lens
+    if lens is None:
+        drho0 = float(tf._drho0(lam))
+
+        def M(s: NDArray[np.float64]) -> NDArray[np.float64]:
+            rho = np.sqrt(s)
+            r = tf.plane_radius(rho, lam)  # Equation 1's inverse, or the radial profile's
+            with np.errstate(invalid="ignore", divide="ignore"):
+                return np.where(rho > 0, k * r / rho, k / drho0)
+    else:
+        # Every model has d rd/dθ = 1 on the axis, so M(0) = k / (dρ/dθ)(0).
+        drho0 = float(tf.drho_dtheta0(lam))
+        th_max = tf.theta_max
+
+        def M(s: NDArray[np.float64]) -> NDArray[np.float64]:
+            rho = np.sqrt(s)
+            theta = inverse_theta(rho, lam, th_max)
+            ok = theta <= lens.theta_limit
+            rd = np.where(ok, lens.radial(np.where(ok, theta, 0.0)), np.nan)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                return np.where(rho > 0, k * rd / rho, k / drho0)
+
+    return M
+
+
+def _radial_table(tf: ViewTransform, s_max: float, scale_px: float) -> tuple[NDArray, float]:
+    """Table of ``M(s)`` on ``s = ρ² ∈ [0, s_max]``, uniformly spaced.
+
+    Refined (doubling) until linear interpolation of M times the largest
+    offset ``scale_px`` is within :data:`TABLE_TOLERANCE_PX` at every midpoint.
+    Entries beyond the visible range are NaN.
+    """
+    M = radial_function(tf)
+    n = 1024
+    while True:
+        s = np.linspace(0.0, s_max, n + 1)
+        table = M(s)
+        mids = M((s[:-1] + s[1:]) / 2.0)
+        interp = (table[:-1] + table[1:]) / 2.0
+        err = np.abs(mids - interp)
+        finite = np.isfinite(err)
+        worst = float(err[finite].max()) if finite.any() else 0.0
+        if worst * scale_px <= TABLE_TOLERANCE_PX or n >= 1 << 23:
+            return table, s_max / n
+        n *= 2
+
+
+def _theta_table(tf: ViewTransform, s_max: float, scale_px: float) -> tuple[NDArray, float]:
+    """Table of ``T(s) = θ(ρ)/ρ`` on ``s = ρ² ∈ [0, s_max]`` (Equation 1 inverse, angle form).
+
+    ``θ/ρ`` is smooth in ``s`` (θ itself goes like √s at 0); refined (doubling) until
+    linear interpolation of θ, times ``scale_px`` (pixels per radian), is within
+    :data:`TABLE_TOLERANCE_PX` at every midpoint.
+    """
+    lam = tf.lam.values[0]
+    th_max = tf.theta_max
+    t0 = 1.0 / float(tf.drho_dtheta0(lam))
+
+    def T(s: NDArray[np.float64]) -> NDArray[np.float64]:
+        rho = np.sqrt(s)
+        theta = inverse_theta(rho, lam, th_max)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(rho > 0, theta / rho, t0)
+
+    n = 1024
+    while True:
+        s = np.linspace(0.0, s_max, n + 1)
+        table = T(s)
+        mid = (s[:-1] + s[1:]) / 2.0
+        err = np.abs(T(mid) - (table[:-1] + table[1:]) / 2.0) * np.sqrt(mid)
+        finite = np.isfinite(err)
+        worst = float(err[finite].max()) if finite.any() else 0.0
+        if worst * scale_px <= TABLE_TOLERANCE_PX or n >= 1 << 23:
+            return table, s_max / n
+        n *= 2
+
+
+def _lookup(table: NDArray[np.float64], step: float, s: NDArray[np.float64]) -> NDArray:
+    """Linear interpolation in a uniform table (NaN beyond its end)."""
+    pos = s * (1.0 / step)
+    idx = np.minimum(pos.astype(np.intp), table.size - 2)
+    frac = pos - idx
+    lo = table[idx]
+    out = lo + frac * (table[idx + 1] - lo)
+    out[pos > table.size - 1] = np.nan
+    return out
+
+
+def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
+    """Build the remap grid of one output plane.
+
+    Parameters
+    ----------
+    tf : ViewTransform
+        The transformation (output size, framing, λ field).
+    layout : PlaneLayout
+        The plane's subsampling and siting; the input plane has the same layout.
+
+    Returns
+    -------
+    RemapGrid
+        float32 maps of shape ``layout.plane_size(tf.width, tf.height)`` (as H, W).
+    """
+    W, H = layout.plane_size(tf.width, tf.height)
+    xs = layout.sub_x * np.arange(W, dtype=np.float64) + layout.offset_x
+    ys = layout.sub_y * np.arange(H, dtype=np.float64) + layout.offset_y
+    map_x = np.empty((H, W), dtype=np.float32)
+    map_y = np.empty((H, W), dtype=np.float32)
+    rows = max(1, _CHUNK_PIXELS // max(W, 1))
+    cam = tf.camera
+
+    if tf.lam.is_constant and (tf.lens is None or tf.lens.is_radial):
+        p, q = tf.canvas_coords(xs, ys)
+        k = tf.zoom / tf.R
+        dx = p - cam.cx
+        dy = q - cam.cy
+        sx = (k * dx / cam.fx) ** 2
+        sy = (k * dy / cam.fy) ** 2
+        # ρ > 1 is beyond the input's corner circle (r > R): never visible, so the table
+        # stops there (NaN beyond, masked below). Tabulating the output's full ρ range made
+        # "fit" framings of wide pictures refine the table towards 90°, up to its 8M cap.
+        s_max = min(float(sx.max() + sy.max()), 1.0 + 1e-9)
+        scale_px = float(max(np.abs(dx).max(), np.abs(dy).max(), 1.0))
+        table, step = _radial_table(tf, max(s_max, 1e-300), scale_px)
+        for r0 in range(0, H, rows):
+            r1 = min(H, r0 + rows)
+            s = sx[None, :] + sy[r0:r1, None]
+            m = _lookup(table, step, s)
+            map_x[r0:r1] = cam.cx + dx[None, :] * m
+            map_y[r0:r1] = cam.cy + dy[r0:r1, None] * m
+        # NaN (beyond the table: rays at or past 90°) fails every comparison.
+        e = EDGE_SLACK_PX
+        bad = ~((map_x >= -0.5 - e) & (map_x <= cam.width - 0.5 + e)
+                & (map_y >= -0.5 - e) & (map_y <= cam.height - 0.5 + e))
+    elif tf.lam.is_constant and tf.lens is not None:
+        # Lens with tangential terms: Equation 1 is still radial, so θ(ρ²) comes from a
+        # 1-D table; the lens's forward projection (closed form) is applied per pixel.
+        lens = tf.lens
+        p, q = tf.canvas_coords(xs, ys)
+        k = tf.zoom / tf.R
+        ex = (p - cam.cx) / cam.fx
+        ey = (q - cam.cy) / cam.fy
+        sx, sy = (k * ex) ** 2, (k * ey) ** 2
+        s_max = min(float(sx.max() + sy.max()), 1.0 + 1e-9)  # ρ ≤ 1: θ ≤ Θ, as above
+        th = np.linspace(0.0, min(tf.theta_max, lens.theta_limit), 4097)
+        scale_px = 2.0 * max(cam.fx, cam.fy) * float(np.abs(lens._radial_slope(th)).max())
+        table, step = _theta_table(tf, max(s_max, 1e-300), scale_px)
+        bad = np.zeros((H, W), dtype=bool)
+        for r0 in range(0, H, rows):
+            r1 = min(H, r0 + rows)
+            s = sx[None, :] + sy[r0:r1, None]
+            theta = np.sqrt(s) * _lookup(table, step, s)
+            hyp = np.hypot(ex[None, :], ey[r0:r1, None])
+            with np.errstate(invalid="ignore", divide="ignore"):
+                c = np.where(hyp > 0, ex[None, :] / hyp, 1.0)
+                sn = np.where(hyp > 0, ey[r0:r1, None] / hyp, 0.0)
+            u, v = lens.project(theta, c, sn)
+            map_x[r0:r1] = u
+            map_y[r0:r1] = v
+            e = EDGE_SLACK_PX
+            bad[r0:r1] = ~((u >= -0.5 - e) & (u <= cam.width - 0.5 + e)
+                           & (v >= -0.5 - e) & (v <= cam.height - 0.5 + e))
+    else:
+        bad = np.zeros((H, W), dtype=bool)
+        for r0 in range(0, H, rows):
+            r1 = min(H, r0 + rows)
+            u, v = tf.source_coords(xs, ys[r0:r1])
+            map_x[r0:r1] = u
+            map_y[r0:r1] = v
+            bad[r0:r1] = np.isnan(u)
+
+    valid: NDArray[np.bool_] | None = None
+    if np.any(bad):
+        map_x[bad] = -1.0
+        map_y[bad] = -1.0
+        valid = ~bad
+        valid.setflags(write=False)
+    # The maps address the input plane of the same layout.
+    if layout.sub_x != 1 or layout.offset_x != 0.0:
+        np.subtract(map_x, layout.offset_x, out=map_x, where=~bad)
+        np.divide(map_x, layout.sub_x, out=map_x, where=~bad)
+    if layout.sub_y != 1 or layout.offset_y != 0.0:
+        np.subtract(map_y, layout.offset_y, out=map_y, where=~bad)
+        np.divide(map_y, layout.sub_y, out=map_y, where=~bad)
+    map_x.setflags(write=False)
+    map_y.setflags(write=False)
+    return RemapGrid(map_x, map_y, valid)
+
+
+def max_grid_error(tf: ViewTransform, grid: RemapGrid, layout: PlaneLayout = FULL,
+                   rows: int | None = None) -> float:
+    """Largest distance (plane pixels) between a grid and the exact float64 map.
+
+    Parameters
+    ----------
+    tf, grid, layout
+        The transformation, a grid built from it, and the plane's layout.
+    rows : int, optional
+        Check only every ``rows``-th row (all rows when None).
+
+    Returns
+    -------
+    float
+        Max over valid samples of ``hypot(Δx, Δy)`` in the plane's pixels.
+    """
+    W, H = layout.plane_size(tf.width, tf.height)
+    xs = layout.sub_x * np.arange(W, dtype=np.float64) + layout.offset_x
+    sel = np.arange(0, H, rows or 1)
+    ys = layout.sub_y * sel.astype(np.float64) + layout.offset_y
+    u, v = tf.source_coords(xs, ys)
+    u = (u - layout.offset_x) / layout.sub_x
+    v = (v - layout.offset_y) / layout.sub_y
+    ok = np.isfinite(u)
+    if grid.valid is not None:
+        ok &= grid.valid[sel]
+    d = np.hypot(grid.map_x[sel].astype(np.float64) - u, grid.map_y[sel].astype(np.float64) - v)
+    return float(d[ok].max()) if ok.any() else 0.0
