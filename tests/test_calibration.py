@@ -14,7 +14,8 @@ import pytest
 
 from zbvideo.errors import GeometryError, InputFileError
 from zbvideo.geometry.grid import build_grid
-from zbvideo.geometry.lens import LensModel
+from zbvideo.geometry.lens.models.kannala_brandt import KannalaBrandt
+from zbvideo.geometry.lens.models.radtan import RadTan
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.io.calibration import load_calibration
 from zbvideo.settings import Correction
@@ -34,7 +35,7 @@ def test_gyroflow_profile_is_read() -> None:
     cal = load_calibration(HERO9)
     k, d = hero9_numbers()
     lens = cal.lens
-    assert lens.model is LensModel.FISHEYE
+    assert type(lens.model) is KannalaBrandt
     assert (lens.width, lens.height) == (3840, 2160)
     assert (lens.fx, lens.fy, lens.cx, lens.cy) == (k[0, 0], k[1, 1], k[0, 2], k[1, 2])
     assert lens.coeffs == tuple(d)
@@ -91,13 +92,13 @@ def test_ros_style_yaml_and_model_override(tmp_path: Path) -> None:
         "distortion_coefficients:\n  rows: 1\n  cols: 4\n  data: [0.01, -0.02, 0.003, 0]\n"
     )
     lens = load_calibration(path).lens
-    assert lens.model is LensModel.FISHEYE and lens.coeffs == (0.01, -0.02, 0.003, 0.0)
-    assert load_calibration(path, "radtan").lens.model is LensModel.RADTAN
+    assert type(lens.model) is KannalaBrandt and lens.coeffs == (0.01, -0.02, 0.003, 0.0)
+    assert type(load_calibration(path, "radtan").lens.model) is RadTan
     plumb = tmp_path / "plumb.yaml"
     plumb.write_text(path.read_text().replace("equidistant", "plumb_bob")
                      .replace("cols: 4\n  data: [0.01, -0.02, 0.003, 0]",
                               "cols: 5\n  data: [-0.2, 0.05, 0.001, 0.001, 0]"))
-    assert load_calibration(plumb).lens.model is LensModel.RADTAN
+    assert type(load_calibration(plumb).lens.model) is RadTan
 
 
 def test_four_coefficients_without_a_model_are_ambiguous(tmp_path: Path) -> None:

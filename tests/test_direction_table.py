@@ -190,12 +190,12 @@ def test_a_radial_lens_within_tolerance(framing: Framing) -> None:
 
 
 def test_refuses_what_it_cannot_serve() -> None:
-    from zbvideo.geometry.lens import Calibration, Lens, LensModel
+    from zbvideo.geometry.lens import Calibration, Lens
 
     tf = _tf(LambdaField((0.0, 180.0), (0.0, 1.0)), 32, 18, 100.0, Framing.CORNERS)
     with pytest.raises(ValueError, match="within"):
         DirectionTable(tf, (FULL,), (0.5, 0.2))
-    tangential = Lens(LensModel.RADTAN, 64, 36, 40.0, 40.0, 31.5, 17.5,
+    tangential = Lens("radtan", 64, 36, 40.0, 40.0, 31.5, 17.5,
                       (-0.1, 0.01, 0.002, -0.001))
     tf = Correction(lens=Calibration(tangential),
                     lam=LambdaField((0.0, 180.0), (0.0, 1.0))).transform(64, 36)

@@ -443,14 +443,14 @@ def test_per_direction_keyframes_with_lenses() -> None:
     # A radial lens (the shipped GoPro profile, Kannala-Brandt) keeps the table: the
     # source's offset is rd(θ(ρ, λ)) along the sample's ray. A lens with tangential terms
     # does not map rays radially: an exact grid per frame.
-    from zbvideo.geometry.lens import Calibration, Lens, LensModel
+    from zbvideo.geometry.lens import Calibration, Lens
     from zbvideo.io.calibration import load_calibration
     from zbvideo.presets import shipped_dir
 
     track = track_of("[[key]]\ntime = 0\nlambda = 0\ndirections = { 0 = 0.0, 180 = 1.0 }\n"
                      "[[key]]\ntime = 1\nlambda = 0.5\n")
     gopro = load_calibration(shipped_dir() / "lenses" / "GoPro_HERO9_Black_Wide_16by9.json")
-    tangential = Lens(LensModel.RADTAN, 64, 36, 40.0, 40.0, 31.5, 17.5,
+    tangential = Lens("radtan", 64, 36, 40.0, 40.0, 31.5, 17.5,
                       (-0.1, 0.01, 0.002, -0.001))
     for lens, mode in ((gopro, "table"), (Calibration(tangential), "exact")):
         corr = Correction(lens=lens)

@@ -13,7 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from zbvideo.errors import GeometryError, InvalidArgumentError
-from zbvideo.geometry.lens import Calibration, Lens, LensModel
+from zbvideo.geometry.lens import Calibration, Lens, model_class
+from zbvideo.geometry.lens.models.kannala_brandt import KannalaBrandt
+from zbvideo.geometry.lens.models.radtan import RadTan
 
 FIX = Path(__file__).parent / "fixtures" / "lenses"
 
@@ -226,10 +228,10 @@ def test_fold_inside_the_frame_is_refused() -> None:
 
 
 def test_model_names() -> None:
-    assert LensModel.parse("KB") is LensModel.FISHEYE
-    assert LensModel.parse("plumb_bob") is LensModel.RADTAN
+    assert model_class("KB") is KannalaBrandt
+    assert model_class("plumb_bob") is RadTan
     with pytest.raises(InvalidArgumentError, match="not one of"):
-        LensModel.parse("fish")
+        model_class("fish")
 
 
 @pytest.mark.parametrize("name", sorted(LENSES))
@@ -247,7 +249,7 @@ def test_nd_arrays_and_nan(name: str) -> None:
 
 
 def test_newton_steps(monkeypatch: pytest.MonkeyPatch) -> None:
-    import zbvideo.geometry.lens as lens_mod
+    import zbvideo.geometry.lens.base as lens_mod
 
     # Over the frame (to 5 % past its corner) the GoPro profile needs ≤ 6 Newton steps,
     # the DJI FPV profile (whose slope vanishes at its fold) ≤ 15 up to the fold.
@@ -256,5 +258,5 @@ def test_newton_steps(monkeypatch: pytest.MonkeyPatch) -> None:
         top = min(1.05 * math.hypot(lens.width / 2 / lens.fx, lens.height / 2 / lens.fy),
                   lens.rd_limit)
         rd = np.linspace(0.0, top, 20001)
-        monkeypatch.setattr(lens_mod, "_MAX_ITER", cap)
+        monkeypatch.setattr(lens_mod, "MAX_ITER", cap)
         assert np.abs(lens.radial(lens.inverse_radial(rd)) - rd).max() < 1e-15

@@ -25,7 +25,7 @@ A preset is a TOML file with a ``schema_version`` and up to four tables::
 
     [lens]                   # optional: the real lens (then no hfov etc. in [camera])
     file = "lenses/profile.json"   # Gyroflow profile or OpenCV calibration, relative path
-    model = "fisheye"              # optional override: fisheye | radtan
+    model = "fisheye"              # optional override: a lens model (fisheye, radtan, ...)
 
 Shipped presets live in the package (``zbvideo/_presets``, also reachable as
 the top-level ``presets/`` of the source tree). User presets are read from the
@@ -54,6 +54,7 @@ from typing import Any
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, ZbVideoError
 from zbvideo.geometry.camera import CameraSpec
+from zbvideo.geometry.lens import model_names
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Crop, Framing
 from zbvideo.settings import DEFAULT_INTERP, DEFAULT_LAMBDA, Correction
@@ -156,6 +157,11 @@ def _choice_names(names: tuple[str, ...]) -> Callable[[object, str], str]:
     return check
 
 
+def _lens_model(value: object, where: str) -> str:
+    """A registered lens model with coefficients (asked at check time: the registry may grow)."""
+    return _choice_names(model_names(parametric=True))(value, where)
+
+
 def _lambda(value: object, where: str) -> float:
     return _number(0.0, 1.0, False, False, "a number in [0, 1]")(value, where)
 
@@ -203,7 +209,7 @@ SETTINGS: dict[str, Callable[[object, str], Any]] = {
     "principal": _pair("[x, y] in pixels", positive=False),
     "pixel_aspect": _POS,
     "lens": _string,
-    "lens_model": _choice_names(("fisheye", "radtan")),
+    "lens_model": _lens_model,
     "lambda": _lambda,
     "lambda_at": _lambda_at,
     "keyframes": _string,

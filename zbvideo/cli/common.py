@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from zbvideo.errors import InvalidArgumentError
+from zbvideo.geometry.lens import model_names
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Crop, Framing
 from zbvideo.io.probe import is_still_image
@@ -48,7 +49,7 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
     g.add_argument("--lens", metavar="FILE",
                    help="lens calibration (Gyroflow profile, OpenCV YAML/JSON): the focal "
                         "length and distortion then come from it, corrected in the same pass")
-    g.add_argument("--lens-model", choices=["fisheye", "radtan"],
+    g.add_argument("--lens-model", choices=model_names(parametric=True),
                    help="distortion model of --lens, overriding the file's")
     t = p.add_argument_group("transformation")
     t.add_argument("--lambda", dest="lam", type=float, metavar="L",

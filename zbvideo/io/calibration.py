@@ -12,10 +12,11 @@ Files are recognised by their content, never by their extension:
   ``camera_matrix`` (3×3), ``distortion_coefficients`` (4, 5 or 8 values;
   ``dist_coeffs`` and ``distortion_coeffs`` are accepted too), ``image_width``
   and ``image_height`` (the size the calibration was made at), and
-  ``distortion_model``: ``fisheye`` or ``radtan`` (ROS's ``equidistant``,
-  ``plumb_bob`` and ``rational_polynomial`` are understood). Four coefficients
-  alone are ambiguous (fisheye k1..k4 or radtan k1,k2,p1,p2), so a file with
-  four and no ``distortion_model`` is refused unless ``model`` is given.
+  ``distortion_model``: a registered lens model's name or alias (ROS's
+  ``equidistant``, ``plumb_bob`` and ``rational_polynomial`` are understood).
+  Without ``distortion_model`` the model is the one that takes that many
+  coefficients; a count several models take (four: fisheye k1..k4 or radtan
+  k1,k2,p1,p2) is refused unless ``model`` is given.
   Matrices may be ``!!opencv-matrix`` nodes, ROS-style ``{rows, cols, data}``
   maps or plain sequences.
 
@@ -34,8 +35,16 @@ from typing import Any
 
 import numpy as np
 
-from zbvideo.errors import GeometryError, InputFileError, InvalidArgumentError
-from zbvideo.geometry.lens import Calibration, Lens, LensModel
+from zbvideo.errors import GeometryError, InputFileError
+from zbvideo.geometry.lens import (
+    Calibration,
+    Lens,
+    LensModel,
+    file_model,
+    file_model_names,
+    model_class,
+    model_names,
+)
 from zbvideo.io.output import check_input
 
 __all__ = ["load_calibration"]
@@ -51,8 +60,9 @@ def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> 
     path : path
         A Gyroflow lens profile (JSON) or an OpenCV FileStorage file (YAML/JSON/XML).
     model : str, optional
-        ``fisheye`` or ``radtan`` (any :class:`LensModel` name): overrides the
-        model the file gives (``--lens-model``).
+        A lens model's name or alias (``fisheye``, ``radtan``, ...; see
+        :func:`~zbvideo.geometry.lens.model_names`): overrides the model the
+        file gives (``--lens-model``).
 
     Returns
     -------
@@ -67,7 +77,7 @@ def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> 
         If the values are unusable (wrong sizes, NaN, non-increasing model).
     """
     p = check_input(path)
-    override = LensModel.parse(model) if model is not None else None
+    override = model_class(model) if model is not None else None
     try:
         text = p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
@@ -90,7 +100,7 @@ def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> 
 
 
 # -- Gyroflow -----------------------------------------------------------------------------
-def _gyroflow(p: Path, doc: dict[str, Any], override: LensModel | None) -> Calibration:
+def _gyroflow(p: Path, doc: dict[str, Any], override: type[LensModel] | None) -> Calibration:
     dim = doc.get("calib_dimension")
     if not isinstance(dim, dict) or "w" not in dim or "h" not in dim:
         raise InputFileError(f"{p}: Gyroflow profile without 'calib_dimension' {{w, h}}: the "
@@ -104,11 +114,13 @@ def _gyroflow(p: Path, doc: dict[str, Any], override: LensModel | None) -> Calib
                                  "profiles are not supported")
     name = str(doc.get("distortion_model") or "").lower()
     mid = doc.get("distortion_model_id", 0)
+    # Gyroflow's flag for OpenCV's standard model, whose values are under calib_params.
     standard = bool(doc.get("use_opencv_standard")) or name == "opencv_standard"
-    if not standard and (name not in ("", "opencv_fisheye") or mid not in (0, None)):
+    found = file_model("gyroflow", "opencv_standard" if standard else name or "opencv_fisheye")
+    if found is None or (not standard and mid not in (0, None)):
         raise InputFileError(
             f"{p}: Gyroflow distortion model {name or mid!r} is not supported (only "
-            "opencv_fisheye and opencv_standard are)"
+            f"{' and '.join(file_model_names('gyroflow'))} are)"
         )
     key = "calib_params" if standard else "fisheye_params"
     params = doc.get(key)
@@ -119,8 +131,7 @@ def _gyroflow(p: Path, doc: dict[str, Any], override: LensModel | None) -> Calib
             raise InputFileError(f"{p}: Gyroflow profile without '{key}.{k}'")
     kmat = _matrix(p, f"{key}.camera_matrix", params["camera_matrix"], (3, 3))
     dist = _vector(p, f"{key}.distortion_coeffs", params["distortion_coeffs"])
-    model = override or (LensModel.RADTAN if standard else LensModel.FISHEYE)
-    lens = _lens(p, model, width, height, kmat, dist)
+    lens = _lens(p, override or found, width, height, kmat, dist)
     crops: list[tuple[int, int, float]] = []
     for item in doc.get("compatible_settings") or []:
         if isinstance(item, dict) and "width" in item and "height" in item:
@@ -199,7 +210,7 @@ def _read_filestorage(p: Path, text: str) -> _CvNode:
     return _CvNode(fs.root(), fs)
 
 
-def _opencv(p: Path, root: _JsonNode | _CvNode, override: LensModel | None) -> Calibration:
+def _opencv(p: Path, root: _JsonNode | _CvNode, override: type[LensModel] | None) -> Calibration:
     node = root.get("camera_matrix")
     if node is None:
         raise InputFileError(f"{p}: no 'camera_matrix' key: not an OpenCV camera calibration")
@@ -220,29 +231,33 @@ def _opencv(p: Path, root: _JsonNode | _CvNode, override: LensModel | None) -> C
             raise InputFileError(f"{p}: no '{k}' key: the size the calibration was made at is "
                                  "needed to scale it to the footage")
         size.append(_int(p, k, n.to_python()))
-    model = override
-    if model is None:
-        m = root.get("distortion_model")
-        name = m.to_python() if m is not None else None
-        if name is not None:
-            if not isinstance(name, str):
-                raise InputFileError(f"{p}: 'distortion_model' must be a name (fisheye or radtan)")
-            key = name.strip().lower()
-            try:
-                model = LensModel.FISHEYE if key == "equidistant" and dist.size == 4 \
-                    else LensModel.parse(key)
-            except InvalidArgumentError:
-                raise InputFileError(f"{p}: 'distortion_model' {name!r} is not fisheye or "
-                                     "radtan") from None
-        elif dist.size == 4:
-            raise InputFileError(
-                f"{p}: 4 distortion coefficients could be fisheye (k1..k4) or radtan "
-                "(k1, k2, p1, p2): add 'distortion_model: fisheye' (or radtan) to the file, "
-                "or pass --lens-model"
-            )
-        else:
-            model = LensModel.RADTAN
+    m = root.get("distortion_model")
+    model = override or _opencv_model(p, m.to_python() if m is not None else None, dist.size)
     return Calibration(_lens(p, model, size[0], size[1], kmat, dist))
+
+
+def _opencv_model(p: Path, name: Any, count: int) -> type[LensModel]:
+    """The model an OpenCV/ROS file's ``distortion_model`` names, or the one ``count`` fits."""
+    known = ", ".join(model_names(parametric=True))
+    if name is not None:
+        if not isinstance(name, str):
+            raise InputFileError(f"{p}: 'distortion_model' must be a name (one of {known})")
+        found = file_model("opencv", name, general=True)
+        if found is None:
+            raise InputFileError(f"{p}: 'distortion_model' {name!r} is not one of {known}")
+        return found
+    fits = [model_class(n) for n in model_names(parametric=True) if model_class(n).accepts(count)]
+    if len(fits) == 1:
+        return fits[0]
+    if not fits:
+        raise InputFileError(f"{p}: {count} distortion coefficients fit none of the lens "
+                             f"models ({known}): add 'distortion_model' to the file")
+    which = " or ".join(f"{c.name} ({', '.join(c.param_names[:count])})" for c in fits)
+    raise InputFileError(
+        f"{p}: {count} distortion coefficients could be {which}: add 'distortion_model: "
+        f"{fits[0].name}' (or {' or '.join(c.name for c in fits[1:])}) to the file, or pass "
+        "--lens-model"
+    )
 
 
 # -- value checks --------------------------------------------------------------------------------
@@ -311,12 +326,8 @@ def _vector(p: Path, key: str, value: Any) -> np.ndarray:
     return arr
 
 
-def _lens(p: Path, model: LensModel, width: int, height: int, kmat: np.ndarray,
+def _lens(p: Path, model: type[LensModel], width: int, height: int, kmat: np.ndarray,
           dist: np.ndarray) -> Lens:
-    coeffs = tuple(float(c) for c in dist)
-    if model is LensModel.RADTAN and len(coeffs) == 14 and not any(coeffs[8:]):
-        coeffs = coeffs[:8]  # thin-prism / tilt terms all zero
-    if model is LensModel.RADTAN and len(coeffs) == 12 and not any(coeffs[8:]):
-        coeffs = coeffs[:8]
-    return Lens(model, width, height, float(kmat[0, 0]), float(kmat[1, 1]),
-                float(kmat[0, 2]), float(kmat[1, 2]), coeffs, source=str(p))
+    lens_model = model.parse((float(c) for c in dist), str(p))
+    return Lens(lens_model, width, height, float(kmat[0, 0]), float(kmat[1, 1]),
+                float(kmat[0, 2]), float(kmat[1, 2]), source=str(p))
