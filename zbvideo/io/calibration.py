@@ -246,7 +246,7 @@ def _opencv_model(p: Path, name: Any, count: int) -> type[LensModel]:
         if found is None:
             raise InputFileError(f"{p}: 'distortion_model' {name!r} is not one of {known}")
         return found
-    fits = [model_class(n) for n in model_names(parametric=True) if model_class(n).accepts(count)]
+    fits = [c for c in map(model_class, model_names(parametric=True)) if c.accepts(count)]
     if len(fits) == 1:
         return fits[0]
     if not fits:
