@@ -37,8 +37,9 @@ from media import make_clip
 from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing
+from zbvideo.jobspec import VideoOptions
 from zbvideo.keyframes import Keyframes
-from zbvideo.pipeline import VideoOptions, correct_video
+from zbvideo.pipeline import correct_video
 from zbvideo.settings import Correction
 
 

@@ -14,8 +14,9 @@ from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing
-from zbvideo.io.encode import HdrMetadata, choose_pix_fmt, encoder_settings
+from zbvideo.io.encode import choose_pix_fmt, encoder_settings
 from zbvideo.io.frames import FrameWarper, frame_format, plane_view
+from zbvideo.io.hdr import HdrMetadata
 from zbvideo.settings import Correction
 from zbvideo.warp import Interp
 

@@ -42,7 +42,8 @@ from scipy.ndimage import map_coordinates
 
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.io.checksum import frame_checksums
-from zbvideo.pipeline import VideoOptions, correct_video
+from zbvideo.jobspec import VideoOptions
+from zbvideo.pipeline import correct_video
 from zbvideo.settings import Correction, correction_from_kwargs
 
 GOLDEN = Path(__file__).parent / "golden"

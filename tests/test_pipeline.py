@@ -21,7 +21,8 @@ from zbvideo.errors import DecodeError, InvalidArgumentError, OutputFileError
 from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.io.frames import frame_format, plane_view
-from zbvideo.pipeline import VideoOptions, correct_video
+from zbvideo.jobspec import VideoOptions
+from zbvideo.pipeline import correct_video
 from zbvideo.settings import Correction
 from zbvideo.warp import Interp
 
@@ -447,11 +448,11 @@ def test_full_disk_is_a_clear_error_and_leaves_nothing(tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     import errno
 
-    from zbvideo import pipeline
+    from zbvideo.io import encode
 
     src, dst = tmp_path / "in.mkv", tmp_path / "out.mkv"
     make_clip(src, "yuv420p", pts=list(range(0, 320, 40)))
-    orig = pipeline._Job._try_open
+    orig = encode._try_open
 
     class FullDisk:
         """Output container proxy whose writes fail with ENOSPC after a few packets."""
@@ -468,11 +469,12 @@ def test_full_disk_is_a_clear_error_and_leaves_nothing(tmp_path: Path,
         def __getattr__(self, name):
             return getattr(self._out, name)
 
-    def opening(self, *a, **k):
-        out, vs, cmap = orig(self, *a, **k)
-        return FullDisk(out), vs, cmap
+    def opening(*a, **k):
+        out = orig(*a, **k)
+        out.container = FullDisk(out.container)
+        return out
 
-    monkeypatch.setattr(pipeline._Job, "_try_open", opening)
+    monkeypatch.setattr(encode, "_try_open", opening)
     from zbvideo.errors import EncodeError
 
     with pytest.raises(EncodeError, match="no space left"):

@@ -19,7 +19,8 @@ import media  # tests/media.py
 import pytest
 
 from zbvideo.io.frames import FrameWarper
-from zbvideo.pipeline import VideoOptions, correct_video
+from zbvideo.jobspec import VideoOptions
+from zbvideo.pipeline import correct_video
 from zbvideo.settings import correction_from_kwargs
 
 N_FRAMES = 6

@@ -14,8 +14,8 @@ from PIL import Image
 
 from zbvideo.errors import ConfigError
 from zbvideo.io.calibration import load_calibration
+from zbvideo.jobspec import correction_from_settings
 from zbvideo.presets import (
-    correction_from_settings,
     list_presets,
     load_preset,
     merge_settings,

@@ -173,7 +173,8 @@ def render_demo_video(
 
     from zbvideo.geometry.camera import CameraSpec
     from zbvideo.io.output import atomic_output
-    from zbvideo.pipeline import VideoOptions, correct_video
+    from zbvideo.jobspec import VideoOptions
+    from zbvideo.pipeline import correct_video
     from zbvideo.settings import Correction
 
     w, h = size

@@ -53,10 +53,8 @@ from typing import Any
 
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, ZbVideoError
-from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.projection import LambdaField
-from zbvideo.geometry.transform import Crop, Framing
-from zbvideo.settings import DEFAULT_INTERP, DEFAULT_LAMBDA, Correction
+from zbvideo.geometry.transform import Framing
 from zbvideo.warp import Interp
 
 __all__ = [
@@ -69,7 +67,6 @@ __all__ = [
     "Preset",
     "check_setting",
     "check_settings",
-    "correction_from_settings",
     "find_preset",
     "list_presets",
     "load_preset",
@@ -427,7 +424,7 @@ def load_preset(name: str) -> Preset:
     return load_preset_file(path, origin)
 
 
-# -- merging and conversion ------------------------------------------------------------------
+# -- merging --------------------------------------------------------------------------------------
 def merge_settings(explicit: Mapping[str, Any], preset: Mapping[str, Any] | None
                    ) -> dict[str, Any]:
     """Lay explicit settings over a preset's (see the module docstring for the groups)."""
@@ -443,41 +440,3 @@ def merge_settings(explicit: Mapping[str, Any], preset: Mapping[str, Any] | None
             out.pop(k, None)
     out.update(explicit)
     return out
-
-
-def correction_from_settings(
-    s: Mapping[str, Any],
-    out_size: tuple[int, int] | None = None,
-    crop: Crop | None = None,
-) -> Correction:
-    """The :class:`Correction` of typed flat settings (missing ones take their defaults).
-
-    ``keyframes`` and the encoder keys are not part of a Correction; the caller
-    handles them. ``out_size`` and ``crop`` come from the command line only.
-
-    Raises
-    ------
-    InvalidArgumentError
-        If the values are inconsistent (e.g. two ways of giving the focal length).
-    """
-    cam = CameraSpec(
-        hfov=s.get("hfov"), vfov=s.get("vfov"), dfov=s.get("dfov"),
-        focal_mm=s.get("focal_mm"), sensor_mm=s.get("sensor_mm"),
-        focal_px=s.get("focal_px"), focal_35mm=s.get("focal_35mm"),
-        principal=s.get("principal"), pixel_aspect=s.get("pixel_aspect"),
-    )
-    if "lambda_at" in s:
-        lam = s["lambda_at"]
-    else:
-        lam = LambdaField.constant(s.get("lambda", DEFAULT_LAMBDA))
-    return Correction(
-        camera=cam,
-        lam=lam,
-        framing=Framing(s.get("framing", Framing.CORNERS.value)),
-        zoom=float(s.get("zoom", 1.0)),
-        interp=Interp(s.get("interp", DEFAULT_INTERP.value)),
-        out_size=out_size,
-        crop=crop,
-        mu=s.get("mu"),
-        profile=s.get("profile", "eq1"),
-    )

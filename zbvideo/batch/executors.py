@@ -15,7 +15,6 @@ import time
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -45,46 +44,21 @@ def run_task(task: Task) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     try:
-        from zbvideo.color.options import ColorOptions
-        from zbvideo.geometry.transform import Crop
         from zbvideo.io.checksum import frame_checksums
         from zbvideo.io.probe import is_still_image
-        from zbvideo.presets import correction_from_settings
-        from zbvideo.settings import parse_size
+        from zbvideo.jobspec import job_from_settings
 
-        s = task.settings
-        corr = correction_from_settings(
-            s, out_size=parse_size(s["size"]) if "size" in s else None,
-            crop=Crop.parse(s["crop"]) if "crop" in s else None)
-        if s.get("lens"):
-            from zbvideo.io.calibration import load_calibration
-
-            corr = replace(corr, lens=load_calibration(s["lens"], s.get("lens_model")))
-        color = ColorOptions(resample_in=s.get("resample_in", "signal"),
-                             ocio_config=s.get("ocio_config"),
-                             ocio_colorspace=s.get("ocio_colorspace"))
         src = Path(task.input)
+        job = job_from_settings(task.settings, input=src, quiet=True, overwrite=True)
         if is_still_image(src):
-            if s.get("keyframes"):
-                raise InvalidArgumentError(f"{src}: keyframes apply to video, not to a still "
-                                           "picture")
             from zbvideo.stills import correct_still_file
 
-            correct_still_file(src, task.output, corr, overwrite=True, color=color)
+            correct_still_file(src, task.output, job.correction, overwrite=True, color=job.color)
             frames = 1
         else:
-            from zbvideo.keyframes import Keyframes
-            from zbvideo.pipeline import VideoOptions, correct_video
+            from zbvideo.pipeline import correct_video
 
-            kf = Keyframes.load(s["keyframes"]) if s.get("keyframes") else None
-            opts = VideoOptions(codec=s.get("codec"), crf=s.get("crf"),
-                                encoder_preset=s.get("encoder_preset"), quiet=True,
-                                overwrite=True, keyframes=kf, pix_fmt=s.get("pix_fmt"),
-                                on_corrupt=s.get("on_corrupt", "abort"),
-                                chroma_location=s.get("chroma_location"),
-                                float_maps=s.get("float_maps", False),
-                                copy_streams=s.get("copy_streams", True), color=color)
-            frames = correct_video(src, task.output, corr, opts)["frames"]
+            frames = correct_video(src, task.output, job.correction, job.options)["frames"]
         try:
             md5 = frame_checksums(task.output).md5s()
         except ZbVideoError:

@@ -9,9 +9,8 @@ A job file (TOML)::
     input = "shoot/*.mp4"         # a path or a glob, relative to the job file
     preset = "gopro-hero9-wide"   # optional; any setting below overrides it
     lambda = 0.2                  # and hfov, keyframes, codec, crf ... (presets.SETTINGS)
-    on_corrupt = "skip"           # and the rest of correct's flags (OPTIONS): size, crop,
-                                  # pix_fmt, chroma_location, float_maps, copy_streams,
-                                  # resample_in, ocio_config, ocio_colorspace
+    on_corrupt = "skip"           # and correct's other flags, as the job options of
+                                  # zbvideo.jobspec.OPTIONS: size, crop, pix_fmt ...
 
 Each input's output is ``output_dir/<input stem><ext>`` (or the job's
 ``output``, a path inside ``output_dir``, for a single input), with the input's
@@ -33,23 +32,18 @@ import glob
 import hashlib
 import json
 import os
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import zbvideo
-from zbvideo.color.options import RESAMPLE_MODES
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
-from zbvideo.errors import ConfigError, InvalidArgumentError, ZbVideoError
-from zbvideo.io.decode import CHROMA_LOCATIONS
-
-# The presets' own value checkers (the same messages for job keys as for preset keys).
-from zbvideo.presets import _choice_names, _string, check_settings, load_preset, merge_settings
+from zbvideo.errors import ConfigError, ZbVideoError
+from zbvideo.jobspec import OPTIONS
+from zbvideo.presets import check_settings, load_preset, merge_settings
 
 __all__ = [
     "MANIFEST_NAME",
-    "OPTIONS",
     "BatchPlan",
     "Manifest",
     "Task",
@@ -65,52 +59,6 @@ _JOB = ("input", "output", "preset")
 _PATH_SETTINGS = ("keyframes", "lens")
 
 
-def _opt_bool(value: object, where: str) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"{where} must be true or false, not {value!r}")
-    return value
-
-
-def _opt_parsed(parse: Callable[[str], object], example: str) -> Callable[[object, str], str]:
-    """A string in the command line's form, checked by the flag's own parser."""
-    def check(value: object, where: str) -> str:
-        text = _string(value, where)
-        try:
-            parse(text)
-        except InvalidArgumentError as exc:
-            raise ConfigError(f"{where}: {exc} (e.g. {example})") from None
-        return text
-
-    return check
-
-
-def _parse_crop(text: str) -> object:
-    from zbvideo.geometry.transform import Crop
-
-    return Crop.parse(text)
-
-
-def _parse_size(text: str) -> object:
-    from zbvideo.settings import parse_size
-
-    return parse_size(text)
-
-
-#: Job keys for the rest of ``zbvideo correct``'s flags (not preset settings: they
-#: describe a job's output, not a camera), in the flags' own forms. Stills take
-#: ``size``, ``crop`` and the colour keys; the others apply to video.
-OPTIONS: dict[str, Callable[[object, str], Any]] = {
-    "size": _opt_parsed(_parse_size, 'size = "1920x1080"'),
-    "crop": _opt_parsed(_parse_crop, 'crop = "0,0,1920,1080"'),
-    "pix_fmt": _string,
-    "on_corrupt": _choice_names(("abort", "skip")),
-    "chroma_location": _choice_names(CHROMA_LOCATIONS[1:]),  # not "unspecified"
-    "float_maps": _opt_bool,
-    "copy_streams": _opt_bool,
-    "resample_in": _choice_names(RESAMPLE_MODES),
-    "ocio_config": _string,
-    "ocio_colorspace": _string,
-}
 _STILL_EXT = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".webp", ".exr"}
 #: codec → (extensions that can hold it, the extension to use otherwise).
 _CONTAINERS: dict[str, tuple[frozenset[str], str]] = {
@@ -303,7 +251,7 @@ def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]
             preset = load_preset(name).settings
         except ZbVideoError as exc:
             raise ConfigError(f"{where}: {exc}") from None
-    options = {k: OPTIONS[k](v, f"{where}: {k!r}") for k, v in job.items() if k in OPTIONS}
+    options = {k: OPTIONS[k].check(v, f"{where}: {k!r}") for k, v in job.items() if k in OPTIONS}
     cfg = options.get("ocio_config")
     if cfg is not None and not cfg.startswith("ocio://"):
         p = Path(cfg).expanduser()

@@ -5,19 +5,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
+from zbvideo.color.options import ColorOptions
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.projection import LambdaField
-from zbvideo.geometry.transform import Crop, Framing
-from zbvideo.io.probe import is_still_image
-from zbvideo.settings import DEFAULT_INTERP, DEFAULT_LAMBDA, Correction, parse_size
+from zbvideo.geometry.transform import Framing
+from zbvideo.jobspec import OPTIONS, JobSpec, color_from_settings, job_from_settings
+from zbvideo.settings import DEFAULT_INTERP, DEFAULT_LAMBDA
 from zbvideo.warp import Interp
 
-__all__ = ["add_color_args", "add_geometry_args", "color_options_from_args",
-           "correction_from_args", "print_json", "settings_from_args"]
+__all__ = ["add_color_args", "add_geometry_args", "add_job_options", "color_options_from_args",
+           "job_from_args", "print_json", "settings_from_args"]
 
 
 def _pair(text: str, what: str) -> tuple[float, float]:
@@ -72,15 +71,12 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
                         "input visible; hfov: keep the horizontal field of view; fill: the "
                         "widest view with no empty pixel (for --lens, where corners leaves "
                         "gaps at the edges)")
-    if output_size:
-        t.add_argument("--size", metavar="WxH", help="output size (default: the input's)")
-    t.add_argument("--crop", metavar="X,Y,W,H",
-                   help="output only this rectangle of the corrected picture (pixels)")
+    add_job_options(t, "geometry", skip=() if output_size else ("size",))
     t.add_argument("--zoom", type=float, help="extra magnification (default 1)")
     t.add_argument("--interp", choices=[i.value for i in Interp],
                    help=f"interpolation (default {DEFAULT_INTERP.value})")
     # Defaults of the flags a preset may set are None here and filled in after the
-    # preset is merged (correction_from_args), so that only explicit flags override it.
+    # preset is merged (job_from_args), so that only explicit flags override it.
     p.add_argument("--preset", metavar="NAME|FILE",
                    help="settings from a preset (zbvideo presets list); flags override it")
 
@@ -95,8 +91,6 @@ _PRESET_FLAGS = {
     "framing": "framing", "interp": "interp", "zoom": "zoom",
     "codec": "codec", "crf": "crf", "encoder_preset": "encoder_preset",
 }
-#: Settings that are not geometry: written back onto ``args`` for the video options.
-_ENCODER_SETTINGS = ("codec", "crf", "encoder_preset")
 
 
 def _explicit_settings(args: argparse.Namespace) -> dict[str, Any]:
@@ -119,93 +113,75 @@ def _explicit_settings(args: argparse.Namespace) -> dict[str, Any]:
         raise InvalidArgumentError("--keyframes and --lambda/--lambda-at both set λ: give only one")
     if "lens_model" in out and "lens" not in out:
         raise InvalidArgumentError("--lens-model needs --lens FILE (the calibration)")
+    if "mu" in out:
+        given = [f for f, k in (("--lambda", "lambda"), ("--lambda-at", "lambda_at"),
+                                ("--keyframes", "keyframes")) if k in out]
+        if given:
+            raise InvalidArgumentError(f"--mu chooses λ: give either --mu or {given[0]}, not both")
     return out
 
 
+def _option_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The job options (:data:`~zbvideo.jobspec.OPTIONS`) the flags give, in text forms."""
+    return {k: v for k in OPTIONS if (v := getattr(args, k, None)) is not None}
+
+
 def settings_from_args(args: argparse.Namespace) -> dict[str, Any]:
-    """Merge the flags over ``--preset`` (if any): the typed settings of the job.
+    """Merge the flags over ``--preset`` (if any): the flat settings of the job.
 
     Raises
     ------
     ConfigError
         If the preset is unknown or invalid (the message lists the available ones).
+    InvalidArgumentError
+        If two flags give the same thing (e.g. ``--lambda`` and ``--mu``).
     """
     explicit = _explicit_settings(args)
     name = getattr(args, "preset", None)
-    if not name:
-        return explicit
-    from zbvideo.presets import load_preset, merge_settings
+    if name:
+        from zbvideo.presets import load_preset, merge_settings
 
-    return merge_settings(explicit, load_preset(name).settings)
+        explicit = merge_settings(explicit, load_preset(name).settings)
+    return {**explicit, **_option_settings(args)}
 
 
-def correction_from_args(args: argparse.Namespace) -> Correction:
-    """Build the :class:`Correction` the flags (over ``--preset``) describe.
+def job_from_args(args: argparse.Namespace) -> JobSpec:
+    """The job the flags (over ``--preset``) describe (:func:`~zbvideo.jobspec.job_from_settings`).
 
-    Side effects on ``args``, for the subcommand's other options: encoder
-    settings a preset gives fill ``args.codec``/``crf``/``encoder_preset``
-    where no flag set them; ``args.keyframes`` becomes the keyframe file in
-    effect (flag or preset) and ``args.keyframes_data`` the parsed
-    :class:`~zbvideo.keyframes.Keyframes` (validated here, before any output).
+    The keyframe file in effect (flag or preset) is read and validated here,
+    before any output; an ``args.input`` that is a still picture refuses it.
     """
-    from zbvideo.presets import correction_from_settings
+    return job_from_settings(settings_from_args(args), input=getattr(args, "input", None),
+                             null=bool(getattr(args, "null", False)),
+                             quiet=bool(getattr(args, "quiet", False)),
+                             overwrite=bool(getattr(args, "overwrite", False)))
 
-    s = settings_from_args(args)
-    for key in _ENCODER_SETTINGS:
-        if key in s and getattr(args, key, None) is None:
-            setattr(args, key, s[key])
-    if getattr(args, "mu", None) is not None:
-        given = [f for f, d in (("--lambda", "lam"), ("--lambda-at", "lambda_at"),
-                                ("--keyframes", "keyframes")) if getattr(args, d, None) is not None]
-        if given:
-            raise InvalidArgumentError(f"--mu chooses λ: give either --mu or {given[0]}, not both")
-        # --mu overrides a preset's λ like any explicit λ flag.
-        s = {k: v for k, v in s.items() if k not in ("lambda", "lambda_at", "keyframes")}
-    args.keyframes = s.get("keyframes")
-    args.keyframes_data = None
-    if args.keyframes:
-        from zbvideo.keyframes import Keyframes
 
-        inp = getattr(args, "input", None)
-        if inp and Path(inp).is_file() and is_still_image(inp):
-            raise InvalidArgumentError(
-                f"{inp}: keyframes vary λ over time and apply to video; for a still picture "
-                "give --lambda or --lambda-at")
-        args.keyframes_data = Keyframes.load(args.keyframes)
-    lens = None
-    if s.get("lens"):
-        from zbvideo.io.calibration import load_calibration
+def add_job_options(group: Any, kind: str, skip: tuple[str, ...] = ()) -> None:
+    """Add the flags of the job options of one kind (``"geometry"``, ``"video"``, ``"color"``).
 
-        lens = load_calibration(s["lens"], s.get("lens_model"))
-    size = getattr(args, "size", None)
-    crop = getattr(args, "crop", None)
-    corr = correction_from_settings(s, out_size=parse_size(size) if size else None,
-                                    crop=Crop.parse(crop) if crop else None)
-    return replace(corr, lens=lens) if lens is not None else corr
+    Their defaults are None: a flag not given leaves the setting out, so its
+    default comes from :class:`~zbvideo.jobspec.VideoOptions` (or the colour options).
+    """
+    for o in OPTIONS.values():
+        if o.group != kind or o.key in skip:
+            continue
+        if o.const is not None:
+            group.add_argument(o.flag, dest=o.key, action="store_const", const=o.const,
+                               default=None, help=o.help)
+        else:
+            group.add_argument(o.flag, dest=o.key, metavar=o.metavar, choices=o.choices,
+                               default=None, help=o.help)
 
 
 def add_color_args(p: argparse.ArgumentParser) -> None:
     """Add the colour flags: ``--resample-in``, ``--ocio-config``, ``--ocio-colorspace``."""
-    c = p.add_argument_group("colour")
-    c.add_argument("--resample-in", choices=["signal", "linear"], default="signal",
-                   help="interpolate the decoded code values (signal, default, fastest) or "
-                        "linear light through OpenColorIO, converted back to the input's "
-                        "encoding (linear: keeps fine bright detail, HDR highlights)")
-    c.add_argument("--ocio-config", metavar="FILE",
-                   help="OpenColorIO config (file or ocio:// name; default $OCIO, else the "
-                        "built-in studio config)")
-    c.add_argument("--ocio-colorspace", metavar="NAME",
-                   help="the input's OCIO colour space, instead of the one its colour tags "
-                        "name (e.g. a log camera space tagged as BT.709)")
+    add_job_options(p.add_argument_group("colour"), "color")
 
 
-def color_options_from_args(args: argparse.Namespace) -> Any:
+def color_options_from_args(args: argparse.Namespace) -> ColorOptions:
     """The :class:`~zbvideo.color.options.ColorOptions` the colour flags give."""
-    from zbvideo.color.options import ColorOptions
-
-    return ColorOptions(resample_in=getattr(args, "resample_in", "signal"),
-                        ocio_config=getattr(args, "ocio_config", None),
-                        ocio_colorspace=getattr(args, "ocio_colorspace", None))
+    return color_from_settings(_option_settings(args))
 
 
 def print_json(obj: Any) -> None:

@@ -9,16 +9,15 @@ from pathlib import Path
 from zbvideo.cli.common import (
     add_color_args,
     add_geometry_args,
-    color_options_from_args,
-    correction_from_args,
+    add_job_options,
+    job_from_args,
     print_json,
 )
 from zbvideo.errors import InvalidArgumentError
-from zbvideo.io.decode import CHROMA_LOCATIONS
 from zbvideo.io.output import check_input
 from zbvideo.io.probe import is_still_image
 from zbvideo.io.stills import OUTPUT_FORMATS
-from zbvideo.settings import Correction
+from zbvideo.jobspec import JobSpec
 
 __all__ = ["parse_time", "register", "run"]
 
@@ -58,20 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     v.add_argument("--encoder-preset", metavar="NAME",
                    help="encoder speed preset (x264/x265: ultrafast…veryslow; SVT-AV1: 0–13; "
                         "VP9: good|best|realtime; ProRes: profile)")
-    v.add_argument("--pix-fmt", metavar="FMT",
-                   help="output pixel format (default: the input's, or the closest lossless)")
     v.add_argument("--null", action="store_true",
                    help="decode and correct, write nothing (for timing; -o may be omitted)")
-    v.add_argument("--on-corrupt", choices=["abort", "skip"], default="abort",
-                   help="a damaged frame stops the job (abort, default) or is dropped (skip)")
-    v.add_argument("--chroma-location", metavar="LOC",
-                   choices=CHROMA_LOCATIONS[1:],
-                   help="chroma siting to assume instead of the file's")
-    v.add_argument("--float-maps", action="store_true",
-                   help="remap through float maps: faster (16-bit ~2x) but output may differ "
-                        "across CPUs; the default fixed-point maps give pinnable checksums")
-    v.add_argument("--no-copy-streams", dest="copy_streams", action="store_false",
-                   help="leave out audio, subtitle and data streams")
+    add_job_options(v, "video")  # --pix-fmt, --on-corrupt ... (zbvideo.jobspec.OPTIONS)
     p.set_defaults(func=run)
 
 
@@ -86,19 +74,19 @@ def parse_time(text: str, flag: str) -> Fraction:
     return t
 
 
-def _preview(args: argparse.Namespace, correction: Correction) -> int:
+def _preview(args: argparse.Namespace, job: JobSpec) -> int:
     """``--preview``: one frame before/after, then stop (the job is not run)."""
     from zbvideo.color.preview import preview_frame
 
-    if args.keyframes_data is not None:
+    if job.keyframes is not None:
         raise InvalidArgumentError("--preview shows one λ: give --lambda, --lambda-at or --mu, "
                                    "not --keyframes")
     at = parse_time(args.preview_at, "--preview-at") if args.preview_at is not None else None
     src = check_input(args.input)
     summary = preview_frame(
-        src, args.preview, correction, at=at, compare=True,
+        src, args.preview, job.correction, at=at, compare=True,
         overlay=None if args.preview_overlay == "none" else args.preview_overlay,
-        color=color_options_from_args(args), overwrite=args.overwrite)
+        color=job.color, overwrite=args.overwrite)
     if args.json:
         print_json(summary)
     return 0
@@ -106,9 +94,9 @@ def _preview(args: argparse.Namespace, correction: Correction) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``correct``; returns the exit status."""
-    correction = correction_from_args(args)
+    job = job_from_args(args)
     if args.preview is not None:
-        return _preview(args, correction)
+        return _preview(args, job)
     if args.preview_at is not None or args.preview_overlay != "none":
         raise InvalidArgumentError("--preview-at and --preview-overlay need --preview OUT.png")
     src = check_input(args.input)
@@ -118,18 +106,12 @@ def run(args: argparse.Namespace) -> int:
     if is_still_image(src) or Path(args.output or "").suffix.lower() in OUTPUT_FORMATS:
         from zbvideo.stills import correct_still_file
 
-        summary = correct_still_file(src, args.output, correction, overwrite=args.overwrite,
-                                     color=color_options_from_args(args))
+        summary = correct_still_file(src, args.output, job.correction, overwrite=args.overwrite,
+                                     color=job.color)
     else:
-        from zbvideo.pipeline import VideoOptions, correct_video_file
+        from zbvideo.pipeline import correct_video_file
 
-        options = VideoOptions(
-            codec=args.codec, crf=args.crf, encoder_preset=args.encoder_preset,
-            pix_fmt=args.pix_fmt, null=args.null, quiet=args.quiet, overwrite=args.overwrite,
-            on_corrupt=args.on_corrupt, chroma_location=args.chroma_location,
-            copy_streams=args.copy_streams, float_maps=args.float_maps,
-            color=color_options_from_args(args), keyframes=args.keyframes_data)
-        summary = correct_video_file(src, args.output, correction, options)
+        summary = correct_video_file(src, args.output, job.correction, job.options)
     if args.json:
         print_json(summary)
     return 0

@@ -17,7 +17,7 @@ import argparse
 from fractions import Fraction
 from pathlib import Path
 
-from zbvideo.cli.common import add_geometry_args, correction_from_args, print_json
+from zbvideo.cli.common import add_geometry_args, job_from_args, print_json
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.grid import build_grid
 from zbvideo.io.output import check_input, check_output
@@ -78,11 +78,12 @@ def _footage(args: argparse.Namespace) -> tuple[int, int, float, Path | None]:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``export-map``; returns the exit status."""
-    correction = correction_from_args(args)
-    if getattr(args, "keyframes", None):
+    job = job_from_args(args)
+    correction = job.correction
+    if job.keyframes is not None:
         raise InvalidArgumentError(
-            f"--keyframes {args.keyframes}: export-map writes one map, but keyframes vary λ over "
-            "time; give --lambda or --lambda-at"
+            f"--keyframes {job.keyframes.source}: export-map writes one map, but keyframes vary "
+            "λ over time; give --lambda or --lambda-at"
         )
     w, h, par, like = _footage(args)
     inputs = [like] if like is not None else []

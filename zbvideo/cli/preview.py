@@ -12,7 +12,7 @@ from zbvideo.cli.common import (
     add_color_args,
     add_geometry_args,
     color_options_from_args,
-    correction_from_args,
+    job_from_args,
     print_json,
 )
 from zbvideo.cli.correct import parse_time
@@ -62,16 +62,19 @@ def run(args: argparse.Namespace) -> int:
     """Run ``preview``; returns the exit status."""
     from zbvideo.color.preview import preview_frame
 
-    correction = None if args.original else correction_from_args(args)
-    if not args.original and getattr(args, "keyframes_data", None) is not None:
-        raise InvalidArgumentError("preview shows one frame: give --lambda, not --keyframes")
+    correction, color = None, color_options_from_args(args)
+    if not args.original:
+        job = job_from_args(args)
+        if job.keyframes is not None:
+            raise InvalidArgumentError("preview shows one frame: give --lambda, not --keyframes")
+        correction, color = job.correction, job.color
     if args.original and args.overlay:
         raise InvalidArgumentError("--overlay shows the correction's error: drop --original")
     summary = preview_frame(
         args.input, args.output, correction, index=args.frame,
         at=parse_time(args.time, "--time") if args.time is not None else None,
         compare=args.compare, overlay=args.overlay,
-        color=color_options_from_args(args), display=args.display, view=args.view,
+        color=color, display=args.display, view=args.view,
         overwrite=args.overwrite, quality=args.quality)
     if args.json:
         print_json(summary)

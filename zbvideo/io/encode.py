@@ -1,4 +1,4 @@
-"""Encoder choice: codec per input family, documented quality, pixel format, HDR tags.
+"""Encoder choice (codec per input family, quality, pixel format, HDR tags) and the output file.
 
 Defaults (:data:`ENCODER_DEFAULTS`), chosen as the values users of each
 encoder reach for when the aim is "looks like the source":
@@ -27,26 +27,46 @@ first decoded frame, are passed to the encoders that can write them into the
 bitstream (libx265 ``master-display``/``max-cll``, libsvtav1
 ``mastering-display``/``content-light``), so the decoded output frames carry
 them again; other encoders get a warning naming what is lost.
+
+The output file: :func:`open_video_output` opens the container with the
+video stream and the copied streams (:mod:`zbvideo.io.streams`) and returns a
+:class:`VideoOutput` to encode frames into. It holds the encoders' and
+muxers' quirks: FFV1 stores the pixel aspect from each frame (frames then go
+through a ``setsar`` filter), VP9 has no field for it (a warning), the display
+matrix goes on the stream, and a muxer that refuses the header while the
+output holds data or attachment streams is retried once without them.
 """
 
 from __future__ import annotations
 
+import errno
 import os
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from fractions import Fraction
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from zbvideo.errors import InvalidArgumentError
+from zbvideo.errors import EncodeError, InvalidArgumentError
 from zbvideo.io.frames import SUPPORTED_FORMATS, FrameFormat, frame_format
+from zbvideo.io.hdr import HdrMetadata
+from zbvideo.io.output import output_format
+from zbvideo.io.streams import add_copy_streams, copy_metadata, timecode_of
+
+if TYPE_CHECKING:
+    from zbvideo.io.decode import VideoSource
 
 __all__ = [
     "ENCODER_DEFAULTS",
     "EncoderDefaults",
     "EncoderSettings",
-    "HdrMetadata",
+    "VideoOutput",
     "choose_pix_fmt",
     "default_encoder",
+    "encode_error",
     "encoder_settings",
+    "open_video_output",
 ]
 
 
@@ -107,96 +127,6 @@ def default_encoder(input_codec: str, fmt: FrameFormat) -> str:
     if fmt.has_alpha or fmt.bits > 10 or fmt.is_rgb:
         return "ffv1"
     return "libx264"
-
-
-@dataclass(frozen=True)
-class HdrMetadata:
-    """HDR static metadata of a stream.
-
-    Attributes
-    ----------
-    primaries : tuple of 3 (x, y) Fractions, or None
-        Mastering display primaries R, G, B (CIE 1931 xy).
-    white_point : (x, y) Fractions, or None
-    min_luminance, max_luminance : Fraction or None
-        Mastering display luminance, cd/m².
-    max_cll, max_fall : int or None
-        Content light level: maximum and maximum frame-average, cd/m².
-    """
-
-    primaries: tuple[tuple[Fraction, Fraction], ...] | None = None
-    white_point: tuple[Fraction, Fraction] | None = None
-    min_luminance: Fraction | None = None
-    max_luminance: Fraction | None = None
-    max_cll: int | None = None
-    max_fall: int | None = None
-
-    @property
-    def has_mastering(self) -> bool:
-        """Mastering display colour volume present."""
-        return self.primaries is not None or self.max_luminance is not None
-
-    @property
-    def has_cll(self) -> bool:
-        """Content light level present."""
-        return self.max_cll is not None
-
-    @classmethod
-    def from_side_data(cls, mastering: bytes | None, cll: bytes | None) -> HdrMetadata:
-        """Parse FFmpeg's ``AVMasteringDisplayMetadata`` and ``AVContentLightMetadata``.
-
-        Parameters
-        ----------
-        mastering : bytes or None
-            88 bytes: 10 AVRationals (R, G, B xy; white xy; min, max
-            luminance) then ``has_primaries``, ``has_luminance``.
-        cll : bytes or None
-            8 bytes: ``MaxCLL``, ``MaxFALL`` (unsigned).
-        """
-        kw: dict = {}
-        if mastering is not None and len(mastering) >= 88:
-            v = struct.unpack("<20i2i", mastering[:88])
-            rat = [Fraction(v[2 * i], v[2 * i + 1]) if v[2 * i + 1] else Fraction(0)
-                   for i in range(10)]
-            if v[20]:
-                kw["primaries"] = ((rat[0], rat[1]), (rat[2], rat[3]), (rat[4], rat[5]))
-                kw["white_point"] = (rat[6], rat[7])
-            if v[21]:
-                kw["min_luminance"] = rat[8]
-                kw["max_luminance"] = rat[9]
-        if cll is not None and len(cll) >= 8:
-            kw["max_cll"], kw["max_fall"] = struct.unpack("<2I", cll[:8])
-        return cls(**kw)
-
-    def x265_params(self) -> list[str]:
-        """``master-display``/``max-cll`` values for x265 (0.00002 xy, 0.0001 cd/m² units)."""
-        out: list[str] = []
-        if self.primaries is not None and self.white_point is not None:
-            (rx, ry), (gx, gy), (bx, by) = self.primaries
-            wx, wy = self.white_point
-            c = lambda f: round(f * 50000)  # noqa: E731
-            lmax = round((self.max_luminance or 0) * 10000)
-            lmin = round((self.min_luminance or 0) * 10000)
-            out.append(f"master-display=G({c(gx)},{c(gy)})B({c(bx)},{c(by)})"
-                       f"R({c(rx)},{c(ry)})WP({c(wx)},{c(wy)})L({lmax},{lmin})")
-        if self.max_cll is not None:
-            out.append(f"max-cll={self.max_cll},{self.max_fall or 0}")
-        return out
-
-    def svtav1_params(self) -> list[str]:
-        """``mastering-display``/``content-light`` values for SVT-AV1 (decimal xy, cd/m²)."""
-        out: list[str] = []
-        if self.primaries is not None and self.white_point is not None:
-            (rx, ry), (gx, gy), (bx, by) = self.primaries
-            wx, wy = self.white_point
-            d = lambda f: f"{float(f):.5f}"  # noqa: E731
-            out.append(f"mastering-display=G({d(gx)},{d(gy)})B({d(bx)},{d(by)})"
-                       f"R({d(rx)},{d(ry)})WP({d(wx)},{d(wy)})"
-                       f"L({float(self.max_luminance or 0):.4f},"
-                       f"{float(self.min_luminance or 0):.4f})")
-        if self.max_cll is not None:
-            out.append(f"content-light={self.max_cll},{self.max_fall or 0}")
-        return out
 
 
 def _loss(src: FrameFormat, dst: FrameFormat) -> list[str]:
@@ -404,3 +334,274 @@ def encoder_settings(
         warnings.append(f"{encoder} cannot write HDR {' and '.join(lost)}; the output lacks it "
                         "(use --codec libx265 or libsvtav1 to keep it)")
     return EncoderSettings(encoder, pix_fmt, opts, use_crf, use_preset, tuple(warnings))
+
+
+# -- the output file ---------------------------------------------------------------------------
+def encode_error(target: Path | None, exc: BaseException, where: str) -> EncodeError:
+    """The EncodeError for a failure ``while {where}`` writing ``target`` (a full disk said so)."""
+    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+        return EncodeError(f"{target}: no space left on the device while {where}; "
+                           "nothing was written under the output name")
+    return EncodeError(f"{target}: encoding failed while {where}: {exc}; "
+                       "nothing was written under the output name")
+
+
+def _side_bytes(frame: Any, name: str) -> bytes | None:
+    """A frame's side data of one type (``"DISPLAYMATRIX"`` ...) as bytes, or None."""
+    import av
+
+    key = getattr(av.sidedata.sidedata.Type, name)
+    sd = frame.side_data.get(key)
+    return None if sd is None else bytes(sd)
+
+
+class _SarTagger:
+    """Sets the sample aspect ratio of frames (a one-filter ``setsar`` graph, built lazily)."""
+
+    def __init__(self, sar: Fraction) -> None:
+        self.sar = sar
+        self.graph: Any = None
+
+    def __call__(self, frame: Any) -> Any:
+        import av.filter
+
+        if self.graph is None:
+            g = av.filter.Graph()
+            src = g.add_buffer(width=frame.width, height=frame.height, format=frame.format,
+                               time_base=frame.time_base or Fraction(1, 1000))
+            ss = g.add("setsar", f"{self.sar.numerator}/{self.sar.denominator}")
+            sink = g.add("buffersink")
+            src.link_to(ss)
+            ss.link_to(sink)
+            g.configure()
+            self.graph = g
+        self.graph.push(frame)
+        return self.graph.pull()
+
+
+class VideoOutput:
+    """An open output file: the container, its video stream and the copied streams.
+
+    Made by :func:`open_video_output`. Every method raises
+    :class:`~zbvideo.errors.EncodeError` naming the output and what failed.
+
+    Attributes
+    ----------
+    container : av.container.OutputContainer
+        The open container (written to the temporary file).
+    stream : av.video.stream.VideoStream
+        The encoded video stream.
+    copy_map : dict of int to av.stream.Stream
+        Input stream index → output stream of each copied stream.
+    settings : EncoderSettings
+        The encoder's resolved settings.
+    streams : list of dict
+        One summary entry per input stream: encoded, copied or dropped.
+    target : Path or None
+        The output's final name (for messages).
+    """
+
+    def __init__(self, container: Any, stream: Any, copy_map: dict[int, Any],
+                 settings: EncoderSettings, streams: list[dict[str, Any]],
+                 tag_sar: Fraction | None, target: Path | None) -> None:
+        self.container = container
+        self.stream = stream
+        self.copy_map = copy_map
+        self.settings = settings
+        self.streams = streams
+        self.target = target
+        self._sar = _SarTagger(tag_sar) if tag_sar is not None else None
+
+    def error(self, exc: BaseException, where: str) -> EncodeError:
+        """The EncodeError for ``exc`` raised while ``where``."""
+        return encode_error(self.target, exc, where)
+
+    def encode(self, frame: Any, index: int) -> None:
+        """Encode and mux frame ``index`` (0-based) of the output."""
+        where = f"encoding frame {index} (pts {frame.pts})"
+        try:
+            if self._sar is not None:
+                frame = self._sar(frame)
+            self.container.mux(self.stream.encode(frame))
+        except Exception as exc:
+            raise self.error(exc, where) from None
+
+    def copy(self, packet: Any) -> None:
+        """Mux a packet of a copied stream (packets of streams not copied are dropped)."""
+        ost = self.copy_map.get(packet.stream.index)
+        if ost is None:
+            return
+        packet.stream = ost
+        try:
+            self.container.mux(packet)
+        except Exception as exc:
+            raise self.error(exc, f"copying a packet of stream #{ost.index}") from None
+
+    def flush(self) -> None:
+        """Drain the encoder's delayed frames into the file."""
+        try:
+            self.container.mux(self.stream.encode(None))
+        except Exception as exc:
+            raise self.error(exc, "flushing the encoder") from None
+
+    def finish(self) -> None:
+        """Close the container, writing the trailer."""
+        try:
+            self.container.close()
+        except Exception as exc:
+            raise self.error(exc, "finishing the file") from None
+
+    def close(self) -> None:
+        """Close the container after an error (its own errors are ignored)."""
+        try:
+            self.container.close()
+        except Exception:
+            pass  # already failing; the caller removes the temporary file
+
+
+class _HeaderRejected(Exception):
+    """The muxer refused the header; retried once without data streams."""
+
+    def __init__(self, error: EncodeError, had_data: bool) -> None:
+        super().__init__(str(error))
+        self.error = error
+        self.had_data = had_data
+
+
+def open_video_output(tmp: Path, target: Path | None, source: VideoSource, first: Any, *,
+                      width: int, height: int, codec: str | None = None,
+                      crf: int | None = None, preset: str | None = None,
+                      pix_fmt: str | None = None, threads: int = 0,
+                      copy_streams: bool = True,
+                      warn: Callable[[str], None] = lambda msg: None) -> VideoOutput:
+    """Open the output of a correction: the video stream, then the copied streams.
+
+    Parameters
+    ----------
+    tmp : Path
+        The file to write (the temporary file beside the target).
+    target : Path or None
+        The output's final name: its extension picks the container; messages name it.
+    source : VideoSource
+        The input: time base, frame rate, pixel aspect, metadata and the
+        streams to copy come from it.
+    first : av.VideoFrame
+        The first decoded frame: its colour tags, HDR metadata and display
+        matrix are kept.
+    width, height : int
+        The corrected frames' size, pixels.
+    codec, crf, preset, pix_fmt, threads
+        Encoder choices (:func:`encoder_settings`); ``codec`` defaults to the
+        input's family (:func:`default_encoder`).
+    copy_streams : bool
+        Copy the input's audio, subtitle and data streams.
+    warn : callable
+        Called with each thing of the input the output cannot keep.
+
+    Raises
+    ------
+    InvalidArgumentError
+        An encoder the container cannot hold, or bad encoder settings.
+    EncodeError
+        The file cannot be created or its header written.
+    """
+    s = source
+    hdr = HdrMetadata.from_side_data(_side_bytes(first, "MASTERING_DISPLAY_METADATA"),
+                                     _side_bytes(first, "CONTENT_LIGHT_LEVEL"))
+    encoder = codec or default_encoder(s.codec, s.fmt)
+    enc = encoder_settings(
+        encoder, s.fmt, crf=crf, preset=preset, pix_fmt=pix_fmt,
+        hdr=hdr if (hdr.has_mastering or hdr.has_cll) else None,
+        prores_profile=s.profile if s.codec == "prores" else None, threads=threads)
+    for w in enc.warnings:
+        warn(w)
+    args = (tmp, target, s, first, enc, width, height, copy_streams, warn)
+    try:
+        return _try_open(*args, skip_data=False)
+    except _HeaderRejected as rej:
+        if not rej.had_data:
+            raise rej.error from None
+    return _try_open(*args, skip_data=True)
+
+
+def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: EncoderSettings,
+              width: int, height: int, copy_streams: bool, warn: Callable[[str], None],
+              skip_data: bool) -> VideoOutput:
+    """Open the output with every copyable stream (or without data streams)."""
+    import av
+
+    encoder = enc.encoder
+    try:
+        out = av.open(str(tmp), "w", format=output_format(target or tmp))
+    except av.error.FFmpegError as exc:
+        raise EncodeError(f"{target}: cannot create the output ({exc})") from None
+    try:
+        copy_metadata(dict(s.container.metadata), out)
+        rate = s.rate or Fraction(25)
+        try:
+            vs = out.add_stream(encoder, rate=rate)
+        except ValueError as exc:
+            raise InvalidArgumentError(
+                f"{target}: the {out.format.name} container cannot hold {encoder} "
+                f"({exc}); choose another --codec or output extension") from None
+        cc = vs.codec_context
+        # PyAV defaults encoders to slice threads; FFmpeg's (and x264's) own default is
+        # frame + slice, which for libx264 means frame threads: faster and as ffmpeg does.
+        cc.thread_type = "AUTO"
+        cc.width = width
+        cc.height = height
+        cc.pix_fmt = enc.pix_fmt
+        cc.time_base = s.time_base
+        vs.time_base = s.time_base
+        cc.framerate = rate
+        warnings: list[str] = []
+        cc.sample_aspect_ratio = s.pixel_aspect
+        # FFV1 stores the pixel aspect from each frame, which PyAV cannot set
+        # directly: frames then go through a setsar filter. VP9 has no field for it.
+        tag_sar = s.pixel_aspect if encoder == "ffv1" and s.pixel_aspect != 1 else None
+        if encoder == "libvpx-vp9" and s.pixel_aspect != 1:
+            warnings.append(f"libvpx-vp9 cannot store the pixel aspect {s.pixel_aspect}; "
+                            "the output shows square pixels (use another --codec)")
+        cc.color_primaries = first.color_primaries
+        cc.color_trc = first.color_trc
+        cc.colorspace = first.colorspace
+        cc.color_range = first.color_range
+        eopts = dict(enc.options)
+        if s.chroma_location_known:
+            eopts["chroma_sample_location"] = s.chroma_location
+        cc.options = eopts
+        dm = _side_bytes(first, "DISPLAYMATRIX")
+        if dm is not None and len(dm) >= 36:
+            vs.set_display_matrix(list(struct.unpack("<9i", dm[:36])))
+        copy_metadata(dict(s.stream.metadata), vs)
+        streams: list[dict[str, Any]] = []
+        copies = list(s.other_streams) if copy_streams else []
+        for st in copies:
+            tc = timecode_of(st)
+            if tc is not None and "timecode" not in {k.lower() for k in vs.metadata}:
+                vs.metadata["timecode"] = tc
+        cmap, report = add_copy_streams(out, copies, skip_data=skip_data)
+        by_index = {r.index: r for r in report}
+        for st in s.container.streams:
+            if st.index == s.stream.index:
+                streams.append({"input_index": st.index, "type": "video", "codec": s.codec,
+                                "action": "encoded", "encoder": encoder,
+                                "output_index": vs.index})
+            elif st.index in by_index:
+                r = by_index[st.index]
+                streams.append(r.as_dict())
+                if r.output_index is None and r.action is None:
+                    warnings.append(f"stream #{r.index} ({r.type}, {r.codec}) is not "
+                                    f"copied: {r.reason}")
+        try:
+            out.start_encoding()
+        except Exception as exc:
+            err = encode_error(target, exc, "opening the encoder and writing the header")
+            had_data = any(str(st.type) in ("data", "attachment") for st in out.streams)
+            raise _HeaderRejected(err, had_data and not skip_data) from None
+        for w in warnings:
+            warn(w)
+        return VideoOutput(out, vs, dict(cmap), enc, streams, tag_sar, target)
+    except BaseException:
+        out.close()
+        raise

@@ -14,9 +14,9 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from zbvideo.errors import InputFileError, OutputFileError
+from zbvideo.errors import InputFileError, InvalidArgumentError, OutputFileError
 
-__all__ = ["atomic_output", "check_input", "check_output"]
+__all__ = ["atomic_output", "check_container", "check_input", "check_output", "output_format"]
 
 
 def check_input(path: str | os.PathLike[str]) -> Path:
@@ -119,3 +119,43 @@ def atomic_output(target: str | os.PathLike[str]) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             tmp_path.unlink()
         raise
+
+
+#: Containers that take FFV1 (FFmpeg's muxers with an FFV1 tag).
+_FFV1_CONTAINERS = ("matroska", "nut", "avi")
+
+
+def output_format(out: Path) -> str:
+    """The FFmpeg muxer for a file name (by extension; the extension itself when none knows it)."""
+    import av
+
+    ext = out.suffix.lower().lstrip(".")
+    for name in ("matroska", "mp4", "mov", "webm", "nut", "avi", "mpegts", "ivf"):
+        try:
+            f = av.format.ContainerFormat(name, "w")
+        except (ValueError, av.error.FFmpegError):  # pragma: no cover
+            continue
+        if ext in f.extensions:
+            return name
+    return ext
+
+
+def check_container(out: Path, codec: str | None) -> None:
+    """Fail early for an encoder the output container cannot hold (e.g. ffv1 in .mp4).
+
+    Raises
+    ------
+    InvalidArgumentError
+        No muxer for the extension, or FFV1 in a container without an FFV1 tag.
+    """
+    import av
+
+    try:
+        fmt = av.format.ContainerFormat(output_format(out), "w")
+    except (ValueError, KeyError, av.error.FFmpegError):
+        raise InvalidArgumentError(
+            f"{out}: no container format for the extension {out.suffix!r}; "
+            "use .mkv, .mp4, .mov, .webm ...") from None
+    if codec == "ffv1" and not any(n in fmt.name for n in _FFV1_CONTAINERS):
+        raise InvalidArgumentError(
+            f"{out}: the {fmt.name} container cannot hold FFV1; write .mkv instead")
