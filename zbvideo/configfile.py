@@ -36,9 +36,9 @@ def read_config_text(path: str | Path, what: str) -> str:
     try:
         return p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ConfigError(f"{p}: {what} not found") from None
+        raise ConfigError(f"{what} not found", filename=p) from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read the {what} ({exc})") from None
+        raise ConfigError(f"cannot read the {what} ({exc})", filename=p) from None
 
 
 def parse_toml(text: str, source: str) -> dict[str, Any]:
@@ -46,7 +46,7 @@ def parse_toml(text: str, source: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML ({exc})") from None
+        raise ConfigError(f"not valid TOML ({exc})", filename=source) from None
 
 
 def unknown_key(key: str, allowed: Iterable[str], where: str) -> ConfigError:
@@ -54,4 +54,5 @@ def unknown_key(key: str, allowed: Iterable[str], where: str) -> ConfigError:
     allowed = list(allowed)
     near = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
     hint = f"; did you mean {near[0]!r}?" if near else ""
-    return ConfigError(f"{where}: unknown key {key!r}{hint} (allowed: {', '.join(allowed)})")
+    return ConfigError(f"{where}: unknown key {key!r}{hint} (allowed: {', '.join(allowed)})",
+                       key=key)

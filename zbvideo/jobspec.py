@@ -326,9 +326,9 @@ def job_from_settings(s: Mapping[str, Any], *, input: str | Path | None = None,
 
             if is_still_image(input):
                 raise InvalidArgumentError(
-                    f"{input}: keyframes vary λ over time and apply to video, not to a still "
+                    "keyframes vary λ over time and apply to video, not to a still "
                     "picture; give one λ (--lambda or --lambda-at; lambda or lambda_at in a "
-                    "preset or job)")
+                    "preset or job)", filename=input)
         from zbvideo.keyframes import Keyframes
 
         kf = Keyframes.load(s["keyframes"])

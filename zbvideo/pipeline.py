@@ -273,7 +273,7 @@ class _Job:
             clock.wait_in += now() - t_wait
             stop.raise_if_failed()
             if first is None:
-                raise DecodeError(f"{s.path}: the video stream holds no decodable frame")
+                raise DecodeError("the video stream holds no decodable frame", filename=s.path)
             if self.warnings_note:
                 self.warnings.append(self.warnings_note)  # summary only: common and harmless
             if first.interlaced_frame:
@@ -309,8 +309,8 @@ class _Job:
                     else:
                         out_frame = self.warper.warp(frame)
                 except InvalidArgumentError as exc:  # size or format changed mid-stream
-                    raise DecodeError(f"{s.path}: frame {self.frames} (pts {frame.pts}): "
-                                      f"{exc}") from None
+                    raise DecodeError(str(exc), filename=s.path, frame=self.frames,
+                                      pts=frame.pts) from None
                 if self.enc is not None and self.enc.pix_fmt != s.fmt.name:
                     conv = out_frame.reformat(format=self.enc.pix_fmt)
                     copy_frame_props(out_frame, conv)
@@ -399,7 +399,7 @@ class _Job:
         except ZbVideoError as exc:
             stop.fail(exc)
         except Exception as exc:
-            stop.fail(DecodeError(f"{self.source.path}: decoding failed: {exc}"))
+            stop.fail(DecodeError(f"decoding failed: {exc}", filename=self.source.path))
 
     def _encode_loop(self, q: queue.Queue, stop: Stop, out: VideoOutput) -> None:
         """The encode thread: frames and copied packets from ``q`` into the output."""

@@ -307,31 +307,32 @@ def parse_preset(text: str, path: Path, origin: str = "file") -> Preset:
         if k not in _TOP:
             raise unknown_key(k, _TOP, src)
     if "schema_version" not in data:
-        raise ConfigError(f"{src}: missing schema_version (add schema_version = "
-                          f"{SCHEMA_VERSION} at the top)")
+        raise ConfigError(f"missing schema_version (add schema_version = "
+                          f"{SCHEMA_VERSION} at the top)", filename=src)
     ver = data["schema_version"]
     if isinstance(ver, bool) or ver != SCHEMA_VERSION:
-        raise ConfigError(f"{src}: schema_version = {ver!r} is not supported (this version "
-                          f"reads schema_version = {SCHEMA_VERSION})")
+        raise ConfigError(f"schema_version = {ver!r} is not supported (this version "
+                          f"reads schema_version = {SCHEMA_VERSION})", filename=src)
     desc = data.get("description", "")
     if not isinstance(desc, str):
-        raise ConfigError(f"{src}: 'description' must be a string, not {_type_name(desc)}")
+        raise ConfigError(f"'description' must be a string, not {_type_name(desc)}", filename=src)
     settings: dict[str, Any] = {}
     lens = data.get("lens")
     if lens is not None:
         if isinstance(lens, str):
             lens = {"file": lens}
         if not isinstance(lens, dict):
-            raise ConfigError(f"{src}: 'lens' must be a table ([lens] with file = ...) or a "
-                              f"calibration file name, not {_type_name(lens)}")
+            raise ConfigError(f"'lens' must be a table ([lens] with file = ...) or a "
+                              f"calibration file name, not {_type_name(lens)}", filename=src)
         for k, v in lens.items():
             if k not in _LENS_KEYS:
                 raise unknown_key(k, _LENS_KEYS, f"{src}: [lens]")
             if k == "notes":
                 _string(v, f"{src}: [lens]: 'notes'")
         if "file" not in lens:
-            raise ConfigError(f"{src}: [lens] needs file = \"calibration.json\" (a Gyroflow "
-                              "profile or OpenCV calibration, relative to the preset)")
+            raise ConfigError("[lens] needs file = \"calibration.json\" (a Gyroflow "
+                              "profile or OpenCV calibration, relative to the preset)",
+                              filename=src)
         lf = Path(check_setting("lens", lens["file"], f"{src}: [lens]")).expanduser()
         settings["lens"] = str(lf if lf.is_absolute() else path.parent / lf)
         if "model" in lens:
@@ -405,7 +406,7 @@ def find_preset(name: str) -> Path:
     p = Path(name).expanduser()
     if p.suffix == ".toml" or os.sep in name or (os.altsep and os.altsep in name):
         if not p.is_file():
-            raise ConfigError(f"{p}: preset file not found")
+            raise ConfigError("preset file not found", filename=p)
         return p
     found = _candidates()
     if name in found:

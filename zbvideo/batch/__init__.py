@@ -78,8 +78,8 @@ def run_batch(plan: BatchPlan, executor: Executor, dry_run: bool = False) -> dic
     try:
         plan.output_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputFileError(f"{plan.output_dir}: cannot create the output directory "
-                              f"({exc})") from None
+        raise OutputFileError(f"cannot create the output directory "
+                              f"({exc})", filename=plan.output_dir) from None
     manifest = Manifest(plan.output_dir)
     report: dict[str, dict[str, Any]] = {}
     todo: list[Task] = []

@@ -66,9 +66,9 @@ def run_task(task: Task) -> dict[str, Any]:
         return {"status": "ok", "frames": frames, "size": os.path.getsize(task.output),
                 "sha256": _sha256(task.output), "frame_md5": md5,
                 "seconds": round(time.perf_counter() - t0, 3)}
-    except ZbVideoError as exc:
-        msg = str(exc)
-        return {"status": "failed", "error": msg if task.input in msg else f"{task.input}: {msg}",
+    except ZbVideoError as exc:  # named after the input unless the error names it already
+        names_input = exc.filename is not None and os.path.abspath(exc.filename) == task.input
+        return {"status": "failed", "error": str(exc) if names_input else f"{task.input}: {exc}",
                 "seconds": round(time.perf_counter() - t0, 3)}
     except Exception as exc:  # a bug or an unexpected library error: report, do not stop
         return {"status": "failed", "error": f"{task.input}: {type(exc).__name__}: {exc}",

@@ -168,16 +168,16 @@ def load_jobs(path: str | Path) -> BatchPlan:
     base = src.resolve().parent
     out_dir = data.get("output_dir")
     if not isinstance(out_dir, str) or not out_dir.strip():
-        raise ConfigError(f"{src}: output_dir must be given, a directory name "
-                          "(relative to the job file), e.g. output_dir = \"out\"")
+        raise ConfigError("output_dir must be given, a directory name "
+                          "(relative to the job file), e.g. output_dir = \"out\"", filename=src)
     out = (base / Path(out_dir).expanduser()).resolve()
     workers = data.get("workers")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
-        raise ConfigError(f"{src}: workers = {workers!r} must be a whole number ≥ 1")
+        raise ConfigError(f"workers = {workers!r} must be a whole number ≥ 1", filename=src)
     jobs = data.get("job")
     if not isinstance(jobs, list) or not jobs or not all(isinstance(j, dict) for j in jobs):
-        raise ConfigError(f"{src}: no jobs: add [[job]] tables with an input")
+        raise ConfigError("no jobs: add [[job]] tables with an input", filename=src)
     tasks: list[Task] = []
     owner: dict[str, tuple[int, str]] = {}
     for n, job in enumerate(jobs, start=1):

@@ -123,20 +123,21 @@ def read_exr(path: str | os.PathLike[str]) -> tuple[NDArray[np.float32], ExrInfo
         with oexr.File(str(p)) as f:
             parts = f.parts if hasattr(f, "parts") else [f]
             if len(parts) != 1:
-                raise InputFileError(f"{p}: multi-part EXR ({len(parts)} parts) is not "
-                                     "supported; export a single-part file")
+                raise InputFileError(f"multi-part EXR ({len(parts)} parts) is not "
+                                     "supported; export a single-part file", filename=p)
             header = dict(f.header())
             channels = {k: np.asarray(v.pixels) for k, v in f.channels().items()}
     except InputFileError:
         raise
     except Exception as exc:
-        raise InputFileError(f"{p}: cannot be read as OpenEXR ({exc}); the file is damaged "
-                             "or not an EXR") from None
+        raise InputFileError(f"cannot be read as OpenEXR ({exc}); the file is damaged "
+                             "or not an EXR", filename=p) from None
     dw, disp = header.get("dataWindow"), header.get("displayWindow")
     if dw is not None and disp is not None and not all(
             np.array_equal(a, b) for a, b in zip(dw, disp, strict=True)):
-        raise InputFileError(f"{p}: the EXR's data window differs from its display window "
-                             "(overscan or crop); flatten it to the display window first")
+        raise InputFileError("the EXR's data window differs from its display window "
+                             "(overscan or crop); flatten it to the display window first",
+                             filename=p)
     if "RGBA" in channels or "RGB" in channels:
         key = "RGBA" if "RGBA" in channels else "RGB"
         img = channels[key]
@@ -149,13 +150,15 @@ def read_exr(path: str | os.PathLike[str]) -> tuple[NDArray[np.float32], ExrInfo
         img = channels["Y"]
         others = set(channels) - {"Y"}
     else:
-        raise InputFileError(f"{p}: EXR channels {sorted(channels)} are not R, G, B (A) or Y; "
-                             "zbvideo corrects RGB(A) or luminance EXRs")
+        raise InputFileError(f"EXR channels {sorted(channels)} are not R, G, B (A) or Y; "
+                             "zbvideo corrects RGB(A) or luminance EXRs", filename=p)
     if others:
-        raise InputFileError(f"{p}: EXR has extra channels {sorted(others)}; zbvideo keeps "
-                             "only RGB(A)/Y and would drop them: export those separately")
+        raise InputFileError(f"EXR has extra channels {sorted(others)}; zbvideo keeps "
+                             "only RGB(A)/Y and would drop them: export those separately",
+                             filename=p)
     if img.dtype not in (np.float16, np.float32):
-        raise InputFileError(f"{p}: {img.dtype} EXR samples are not supported (half or float)")
+        raise InputFileError(f"{img.dtype} EXR samples are not supported (half or float)",
+                             filename=p)
     half = img.dtype == np.float16
     img = img.astype(np.float32)
     if img.ndim == 3:
@@ -195,8 +198,8 @@ def write_exr(path: str | os.PathLike[str], image: NDArray, info: ExrInfo | None
     """
     if image.ndim not in (2, 3) or image.size == 0 or (image.ndim == 3
                                                          and image.shape[2] not in (3, 4)):
-        raise OutputFileError(f"{path}: array of shape {image.shape} is not a grey, BGR or "
-                              "BGRA picture")
+        raise OutputFileError(f"array of shape {image.shape} is not a grey, BGR or "
+                              "BGRA picture", filename=path)
     info = info or ExrInfo()
     use_half = info.half if half is None else half
     dt = np.float16 if use_half else np.float32
@@ -247,13 +250,13 @@ def write_exr_channels(path: str | os.PathLike[str], channels: Mapping[str, NDAr
     for name, plane in channels.items():
         arr = np.asarray(plane)
         if arr.ndim != 2 or arr.size == 0 or arr.dtype not in (np.float16, np.float32):
-            raise OutputFileError(f"{path}: EXR channel {name!r} of shape {arr.shape} and type "
-                                  f"{arr.dtype} is not a 2-D half or float plane")
+            raise OutputFileError(f"EXR channel {name!r} of shape {arr.shape} and type "
+                                  f"{arr.dtype} is not a 2-D half or float plane", filename=path)
         shapes.add(arr.shape)
         chans[name] = np.ascontiguousarray(arr)
     if len(shapes) != 1:
-        raise OutputFileError(f"{path}: EXR channels differ in shape ({sorted(shapes)}) or "
-                              "there are none")
+        raise OutputFileError(f"EXR channels differ in shape ({sorted(shapes)}) or "
+                              "there are none", filename=path)
     header: dict[str, Any] = dict(attributes or {})
     header["compression"] = getattr(oexr, compression, oexr.ZIP_COMPRESSION)
     header["type"] = oexr.scanlineimage
@@ -262,8 +265,8 @@ def write_exr_channels(path: str | os.PathLike[str], channels: Mapping[str, NDAr
             with oexr.File(header, chans) as f:
                 f.write(str(tmp))
         except Exception as exc:
-            raise OutputFileError(f"{path}: writing EXR failed ({exc}); check the disk space "
-                                  "and the directory's permissions") from None
+            raise OutputFileError(f"writing EXR failed ({exc}); check the disk space "
+                                  "and the directory's permissions", filename=path) from None
 
 
 def chromaticities_for(primaries: str) -> tuple[float, ...]:

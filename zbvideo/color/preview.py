@@ -129,23 +129,25 @@ def pick_frame(source: Any, index: int | None = None,
                 break  # the seek overshot: decode from the start instead
             prev = frame
     except Exception as exc:
-        raise DecodeError(f"{source.path}: decoding failed while looking for the frame: "
-                          f"{exc}") from None
+        raise DecodeError(f"decoding failed while looking for the frame: "
+                          f"{exc}", filename=source.path) from None
     if index is not None:
-        raise InvalidArgumentError(f"{source.path}: no frame {index}; the clip has {n} frames")
+        raise InvalidArgumentError(f"no frame {index}; the clip has {n} frames",
+                                   filename=source.path)
     if prev is None and seeked:
         source.container.seek(0, stream=stream, backward=True, any_frame=False)
         return _pick_from_start(source, at)
     if prev is None:
-        raise DecodeError(f"{source.path}: the video stream holds no decodable frame")
+        raise DecodeError("the video stream holds no decodable frame", filename=source.path)
     t = _frame_time(prev, start, tb)
     if given and t is not None and at is not None:
         dur = getattr(prev, "duration", None)
         step = dur * tb if dur else (1 / source.rate if source.rate else Fraction(0))
         if at >= t + step:
             raise InvalidArgumentError(
-                f"{source.path}: time {float(at):g} s is beyond the end of the clip "
-                f"({float(t + step):g} s); give a time from 0 up to the last frame's")
+                f"time {float(at):g} s is beyond the end of the clip "
+                f"({float(t + step):g} s); give a time from 0 up to the last frame's",
+                filename=source.path)
     return prev, t
 
 
@@ -159,7 +161,7 @@ def _pick_from_start(source: Any, at: Fraction | None) -> tuple[Any, Fraction | 
             break
         prev = frame
     if prev is None:
-        raise DecodeError(f"{source.path}: the video stream holds no decodable frame")
+        raise DecodeError("the video stream holds no decodable frame", filename=source.path)
     return prev, _frame_time(prev, start, source.time_base)
 
 
@@ -317,8 +319,8 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
     ctx.check_display(display, view)  # bad names fail before decoding
     if is_still_image(src_p):
         if index not in (None, 0) or at is not None:
-            raise InvalidArgumentError(f"{src_p}: a still picture has one frame: leave out the "
-                                       "frame number or time")
+            raise InvalidArgumentError("a still picture has one frame: leave out the "
+                                       "frame number or time", filename=src_p)
         r = _still(src_p, correction, color, ctx, display, view)
     else:
         r = _video(src_p, correction, index, at, color, ctx, display, view)

@@ -248,10 +248,10 @@ def _open(path: Path) -> av.container.InputContainer:
         return av.open(str(path), "r")
     except av.error.InvalidDataError:
         raise InputFileError(
-            f"{path}: not a media file FFmpeg can read (invalid data; is it truncated?)"
-        ) from None
+            "not a media file FFmpeg can read (invalid data; is it truncated?)"
+        , filename=path) from None
     except av.error.FFmpegError as exc:
-        raise InputFileError(f"{path}: cannot be opened as media: {exc}") from None
+        raise InputFileError(f"cannot be opened as media: {exc}", filename=path) from None
 
 
 def _sar(cc: av.VideoCodecContext) -> tuple[int, int]:
@@ -293,7 +293,7 @@ def iter_frame_checksums(
     with _open(src) as container:
         vstreams = list(container.streams.video)
         if not vstreams:
-            raise InputFileError(f"{src}: has no video stream to checksum")
+            raise InputFileError("has no video stream to checksum", filename=src)
         out_index = {st.index: k for k, st in enumerate(vstreams)}
         file_start = container.start_time  # AV_TIME_BASE units, or None
         state: dict[int, tuple[StreamHeader, av.VideoCodecContext, _FfmpegVfrSync | None]] = {}
@@ -310,13 +310,13 @@ def iter_frame_checksums(
         except av.error.FFmpegError as exc:
             st_index = packet.stream.index if "packet" in locals() else 0
             raise DecodeError(
-                f"{src}: decoding video stream #{st_index} failed after frame "
+                f"decoding video stream #{st_index} failed after frame "
                 f"{counts.get(st_index, 0)}: {exc}"
-            ) from None
+            , filename=src) from None
         if not any(counts.values()):
             raise InputFileError(
-                f"{src}: no video frame could be decoded (the file is truncated or corrupt)"
-            )
+                "no video frame could be decoded (the file is truncated or corrupt)"
+            , filename=src)
 
 
 def _frame_records(

@@ -157,9 +157,10 @@ class VideoSource:
         last_pts: int | None = None
         last_dur = 0
 
-        def where() -> str:
-            t = "" if last_pts is None else f", after pts {last_pts} ({self._seconds(last_pts)} s)"
-            return f"{self.path}: frame {n}{t}"
+        def failed(reason: str) -> DecodeError:
+            after = "" if last_pts is None else (
+                f"after pts {last_pts} ({self._seconds(last_pts)} s): ")
+            return DecodeError(after + reason, filename=self.path, frame=n)
 
         def check(frame: Any) -> bool:
             nonlocal n, last_pts, last_dur
@@ -175,7 +176,7 @@ class VideoSource:
                           "is damaged (pass --on-corrupt skip to drop damaged frames)")
             if damage is not None:
                 if on_corrupt != "skip":
-                    raise DecodeError(f"{where()}: {damage}")
+                    raise failed(damage)
                 if on_skip is not None:
                     on_skip(n, frame.pts)
                 n += 1
@@ -199,9 +200,9 @@ class VideoSource:
                             continue
                         at = "" if packet.pts is None else (
                             f" (packet pts {packet.pts}, {self._seconds(packet.pts)} s)")
-                        raise DecodeError(f"{where()}: cannot decode{at}: {exc.strerror or exc}; "
-                                          "the file is damaged (pass --on-corrupt skip to drop "
-                                          "damaged frames)") from None
+                        raise failed(f"cannot decode{at}: {exc.strerror or exc}; the file is "
+                                     "damaged (pass --on-corrupt skip to drop damaged "
+                                     "frames)") from None
                     for frame in frames:
                         if check(frame):
                             yield "frame", frame
@@ -220,14 +221,15 @@ class VideoSource:
             if short is not None:
                 if on_corrupt == "skip":
                     if on_truncated is not None:
-                        on_truncated(short)
+                        on_truncated(f"{self.path}: {short}")
                 else:
-                    raise DecodeError(f"{short} (pass --on-corrupt skip to keep what decodes)")
+                    raise DecodeError(f"{short} (pass --on-corrupt skip to keep what decodes)",
+                                      filename=self.path)
         except DecodeError:
             raise
         except av.error.FFmpegError as exc:
-            raise DecodeError(f"{where()}: cannot read the file ({exc}); it may be "
-                              "truncated or damaged") from None
+            raise failed(f"cannot read the file ({exc}); it may be truncated or "
+                         "damaged") from None
 
     def expected_frames(self) -> int | None:
         """Frame count the file states, or estimated from its duration and rate (None: unknown)."""
@@ -254,7 +256,7 @@ class VideoSource:
         st = self.stream
         if self.frames > 0:
             if n < self.frames:
-                return (f"{self.path}: the video stream ends after {n} of the {self.frames} "
+                return (f"the video stream ends after {n} of the {self.frames} "
                         "frames the file states; the file is truncated")
             return None
         if last_pts is None:
@@ -278,7 +280,7 @@ class VideoSource:
             return None
         slack = max(Fraction(2) / self.rate if self.rate else Fraction(0), Fraction(1, 10))
         if end + slack < stated:
-            return (f"{self.path}: the video stream ends at {float(end):.3f} s, before the "
+            return (f"the video stream ends at {float(end):.3f} s, before the "
                     f"{float(stated):.3f} s the file states; the file is truncated")
         return None
 
@@ -307,25 +309,27 @@ def open_video(path: Path, chroma_location: str | None = None) -> VideoSource:
     try:
         container = av.open(str(path), "r")
     except av.error.FFmpegError as exc:
-        raise InputFileError(f"{path}: not a readable video file ({exc.strerror or exc}); "
-                             "it may be truncated or of an unsupported kind") from None
+        raise InputFileError(f"not a readable video file ({exc.strerror or exc}); "
+                             "it may be truncated or of an unsupported kind",
+                             filename=path) from None
     try:
         videos = [s for s in container.streams.video
                   if not (s.disposition & av.stream.Disposition.attached_pic)]
         if not videos:
             what = "no streams at all" if not len(container.streams) else "no video stream"
-            raise InputFileError(f"{path}: the file has {what} (if it should, it may be "
-                                 "truncated or damaged)")
+            raise InputFileError(f"the file has {what} (if it should, it may be "
+                                 "truncated or damaged)", filename=path)
         stream = videos[0]
         cc = stream.codec_context
         if cc is None or stream.codec_context.format is None or cc.width <= 0:
-            raise InputFileError(f"{path}: video stream #{stream.index} cannot be decoded "
-                                 f"(codec {getattr(cc, 'name', '?')}; the file may be truncated)")
+            raise InputFileError(f"video stream #{stream.index} cannot be decoded "
+                                 f"(codec {getattr(cc, 'name', '?')}; the file may be truncated)",
+                                 filename=path)
         cc.thread_type = "AUTO"
         try:
             fmt = frame_format(cc.format.name)
         except Exception as exc:
-            raise InputFileError(f"{path}: {exc}") from None
+            raise InputFileError(f"{exc}", filename=path) from None
         sar = stream.sample_aspect_ratio or cc.sample_aspect_ratio
         par = Fraction(sar) if sar else Fraction(1)
         if par <= 0:

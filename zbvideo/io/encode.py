@@ -340,10 +340,10 @@ def encoder_settings(
 def encode_error(target: Path | None, exc: BaseException, where: str) -> EncodeError:
     """The EncodeError for a failure ``while {where}`` writing ``target`` (a full disk said so)."""
     if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
-        return EncodeError(f"{target}: no space left on the device while {where}; "
-                           "nothing was written under the output name")
-    return EncodeError(f"{target}: encoding failed while {where}: {exc}; "
-                       "nothing was written under the output name")
+        return EncodeError(f"no space left on the device while {where}; "
+                           "nothing was written under the output name", filename=target)
+    return EncodeError(f"encoding failed while {where}: {exc}; "
+                       "nothing was written under the output name", filename=target)
 
 
 def _side_bytes(frame: Any, name: str) -> bytes | None:
@@ -534,7 +534,7 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
     try:
         out = av.open(str(tmp), "w", format=output_format(target or tmp))
     except av.error.FFmpegError as exc:
-        raise EncodeError(f"{target}: cannot create the output ({exc})") from None
+        raise EncodeError(f"cannot create the output ({exc})", filename=target) from None
     try:
         copy_metadata(dict(s.container.metadata), out)
         rate = s.rate or Fraction(25)
@@ -542,8 +542,8 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
             vs = out.add_stream(encoder, rate=rate)
         except ValueError as exc:
             raise InvalidArgumentError(
-                f"{target}: the {out.format.name} container cannot hold {encoder} "
-                f"({exc}); choose another --codec or output extension") from None
+                f"the {out.format.name} container cannot hold {encoder} "
+                f"({exc}); choose another --codec or output extension", filename=target) from None
         cc = vs.codec_context
         # PyAV defaults encoders to slice threads; FFmpeg's (and x264's) own default is
         # frame + slice, which for libx264 means frame threads: faster and as ffmpeg does.

@@ -29,13 +29,13 @@ def check_input(path: str | os.PathLike[str]) -> Path:
     """
     p = Path(path)
     if not p.exists():
-        raise InputFileError(f"{p}: no such file")
+        raise InputFileError("no such file", filename=p)
     if not p.is_file():
-        raise InputFileError(f"{p}: not a regular file")
+        raise InputFileError("not a regular file", filename=p)
     if not os.access(p, os.R_OK):
-        raise InputFileError(f"{p}: not readable (check its permissions)")
+        raise InputFileError("not readable (check its permissions)", filename=p)
     if p.stat().st_size == 0:
-        raise InputFileError(f"{p}: the file is empty (0 bytes)")
+        raise InputFileError("the file is empty (0 bytes)", filename=p)
     return p
 
 
@@ -70,16 +70,16 @@ def check_output(
                 same = os.path.samefile(out, inp)
         if same:
             raise OutputFileError(
-                f"{out}: the output is the input file; give another output path "
+                "the output is the input file; give another output path "
                 "(zbvideo never overwrites its input)"
-            )
+            , filename=out)
     if out.is_dir():
-        raise OutputFileError(f"{out}: is a directory; give a file name")
+        raise OutputFileError("is a directory; give a file name", filename=out)
     if out.exists() and not overwrite:
-        raise OutputFileError(f"{out}: already exists; pass --overwrite to replace it")
+        raise OutputFileError("already exists; pass --overwrite to replace it", filename=out)
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
-        raise OutputFileError(f"{out}: directory {parent} does not exist")
+        raise OutputFileError(f"directory {parent} does not exist", filename=out)
     return out
 
 
@@ -111,7 +111,7 @@ def atomic_output(target: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp_path
         if not tmp_path.exists() or tmp_path.stat().st_size == 0:
-            raise OutputFileError(f"{target}: nothing was written")
+            raise OutputFileError("nothing was written", filename=target)
         # mkstemp makes the file private (0600); give it the mode a plain open() would.
         os.chmod(tmp_path, 0o666 & ~_umask())
         os.replace(tmp_path, target)
@@ -154,8 +154,8 @@ def check_container(out: Path, codec: str | None) -> None:
         fmt = av.format.ContainerFormat(output_format(out), "w")
     except (ValueError, KeyError, av.error.FFmpegError):
         raise InvalidArgumentError(
-            f"{out}: no container format for the extension {out.suffix!r}; "
-            "use .mkv, .mp4, .mov, .webm ...") from None
+            f"no container format for the extension {out.suffix!r}; "
+            "use .mkv, .mp4, .mov, .webm ...", filename=out) from None
     if codec == "ffv1" and not any(n in fmt.name for n in _FFV1_CONTAINERS):
         raise InvalidArgumentError(
-            f"{out}: the {fmt.name} container cannot hold FFV1; write .mkv instead")
+            f"the {fmt.name} container cannot hold FFV1; write .mkv instead", filename=out)

@@ -415,11 +415,11 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
     try:
         fmt = still_format(p)
     except OSError as exc:
-        raise InputFileError(f"{p}: cannot be read ({exc.strerror or exc})") from None
+        raise InputFileError(f"cannot be read ({exc.strerror or exc})", filename=p) from None
     if fmt is None:
         raise InputFileError(
-            f"{p}: not a picture zbvideo reads (JPEG, PNG, TIFF, WebP or BMP, by content)"
-        )
+            "not a picture zbvideo reads (JPEG, PNG, TIFF, WebP or BMP, by content)"
+        , filename=p)
     if fmt == "exr":  # OpenEXR through zbvideo.color.images (OpenCV's wheels lack it)
         from zbvideo.color.images import read_exr
 
@@ -427,11 +427,11 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
         return img, ImageInfo("exr", int(img.shape[1]), int(img.shape[0]), _channels(img),
                               16 if exr.half else 32, exr=exr)
     if fmt not in _READABLE:
-        raise InputFileError(f"{p}: {fmt.upper()} pictures are not supported; convert to "
-                             "16-bit TIFF or PNG")
+        raise InputFileError(f"{fmt.upper()} pictures are not supported; convert to "
+                             "16-bit TIFF or PNG", filename=p)
     if fmt == "tiff" and _tiff_photometric(p) == 5:
-        raise InputFileError(f"{p}: CMYK TIFF (print separations) is not supported; convert "
-                             "it to RGB with its colour profile first")
+        raise InputFileError("CMYK TIFF (print separations) is not supported; convert "
+                             "it to RGB with its colour profile first", filename=p)
     img = None
     if fmt == "tiff":
         with _captured_c_stderr():  # tifffile's log lines; OpenCV reports damage below
@@ -452,17 +452,18 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
     if img is None or img.size == 0:
         reason = damage or (lines[0] if lines else None)
         why = f" ({reason})" if reason else ""
-        raise InputFileError(f"{p}: cannot be decoded as {fmt.upper()}{why}; the file is "
-                             "damaged or not a picture")
+        raise InputFileError(f"cannot be decoded as {fmt.upper()}{why}; the file is "
+                             "damaged or not a picture", filename=p)
     if damage:
-        raise InputFileError(f"{p}: damaged {fmt.upper()} ({damage}); re-export or re-copy it")
+        raise InputFileError(f"damaged {fmt.upper()} ({damage}); re-export or re-copy it",
+                             filename=p)
     if img.dtype not in (np.uint8, np.uint16, np.float32):
-        raise InputFileError(f"{p}: {img.dtype} samples are not supported (8/16-bit integer "
-                             "or 32-bit float pictures only)")
+        raise InputFileError(f"{img.dtype} samples are not supported (8/16-bit integer "
+                             "or 32-bit float pictures only)", filename=p)
     if img.ndim == 3 and img.shape[2] == 1:
         img = img[:, :, 0]
     if img.ndim == 3 and img.shape[2] not in (3, 4):
-        raise InputFileError(f"{p}: {img.shape[2]}-channel pictures are not supported")
+        raise InputFileError(f"{img.shape[2]}-channel pictures are not supported", filename=p)
     exif: bytes | None = None
     icc: bytes | None = None
     for kind, blob in zip(np.asarray(types).ravel() if types is not None else (),
@@ -507,8 +508,8 @@ def output_format(path: str | os.PathLike[str]) -> str:
     if ext not in OUTPUT_FORMATS:
         kinds = ", ".join(sorted(OUTPUT_FORMATS))
         what = f"extension {ext!r}" if ext else "no extension"
-        raise OutputFileError(f"{path}: {what} is not a picture format; name the output "
-                              f"with one of {kinds}")
+        raise OutputFileError(f"{what} is not a picture format; name the output "
+                              f"with one of {kinds}", filename=path)
     return OUTPUT_FORMATS[ext]
 
 
@@ -546,14 +547,14 @@ def check_encodable(path: str | os.PathLike[str], dtype: np.dtype | type,
     if dt.type not in _FORMAT_DTYPES[fmt]:
         bits = "32-bit float" if dt.kind == "f" else f"{8 * dt.itemsize}-bit"
         keep = ".tif" if dt.kind == "f" else ".png or .tif"
-        raise OutputFileError(f"{path}: {fmt.upper()} cannot hold {bits} samples without "
-                              f"losing precision; write {keep} instead")
+        raise OutputFileError(f"{fmt.upper()} cannot hold {bits} samples without "
+                              f"losing precision; write {keep} instead", filename=path)
     if channels == 4 and fmt not in _ALPHA_FORMATS:
         keep = ".png, .tif or .webp" if dt == np.uint8 else ".png or .tif"
-        raise OutputFileError(f"{path}: {fmt.upper()} has no alpha channel, the picture's "
-                              f"transparency would be lost; write {keep} instead")
+        raise OutputFileError(f"{fmt.upper()} has no alpha channel, the picture's "
+                              f"transparency would be lost; write {keep} instead", filename=path)
     if channels not in (1, 3, 4):
-        raise OutputFileError(f"{path}: cannot write a {channels}-channel picture")
+        raise OutputFileError(f"cannot write a {channels}-channel picture", filename=path)
     return fmt
 
 
@@ -610,9 +611,9 @@ def write_image(
         If the format would lose samples or alpha, or writing fails.
     """
     if image.ndim not in (2, 3) or image.size == 0:
-        raise OutputFileError(f"{path}: array of shape {image.shape} is not a picture")
+        raise OutputFileError(f"array of shape {image.shape} is not a picture", filename=path)
     if not 1 <= int(quality) <= 100:
-        raise OutputFileError(f"{path}: quality {quality} is outside 1–100")
+        raise OutputFileError(f"quality {quality} is outside 1–100", filename=path)
     fmt = check_encodable(path, image.dtype, _channels(image))
     if fmt == "exr":  # sample type, chromaticities and attributes of an EXR input kept
         from zbvideo.color.images import write_exr
@@ -648,12 +649,12 @@ def write_image(
             else:
                 ok = cv2.imwrite(str(tmp), img, params)
         except cv2.error as exc:
-            raise OutputFileError(f"{path}: cannot be written as {fmt.upper()} "
-                                  f"({str(exc).strip().splitlines()[-1]})") from None
+            raise OutputFileError(f"cannot be written as {fmt.upper()} "
+                                  f"({str(exc).strip().splitlines()[-1]})", filename=path) from None
         if not ok:
             why = f" ({lines[0]})" if lines else ""
-            raise OutputFileError(f"{path}: writing {fmt.upper()} failed{why}; check the disk "
-                                  "space and the directory's permissions")
+            raise OutputFileError(f"writing {fmt.upper()} failed{why}; check the disk "
+                                  "space and the directory's permissions", filename=path)
     return dropped
 
 
@@ -672,8 +673,9 @@ def _write_tiff(tifffile: object, path: str | os.PathLike[str], img: NDArray,
         try:
             tifffile.imwrite(tmp, np.ascontiguousarray(data), **kw)  # type: ignore[attr-defined]
         except OSError as exc:
-            raise OutputFileError(f"{path}: writing TIFF failed ({exc.strerror or exc}); "
-                                  "check the disk space and the directory's permissions") from None
+            raise OutputFileError(f"writing TIFF failed ({exc.strerror or exc}); "
+                                  "check the disk space and the directory's permissions",
+                                  filename=path) from None
     return ["exif"] if info is not None and info.exif else []
 
 
