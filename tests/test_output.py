@@ -74,3 +74,19 @@ def test_check_input_errors_name_the_file(tmp_path: Path) -> None:
         check_input(empty)
     with pytest.raises(InputFileError, match="not a regular file"):
         check_input(tmp_path)
+
+
+def test_errors_carry_the_file_and_frame_as_attributes(tmp_path: Path) -> None:
+    import pickle
+
+    from zbvideo.errors import DecodeError
+
+    missing = tmp_path / "nope.mp4"
+    with pytest.raises(InputFileError) as info:
+        check_input(missing)
+    assert info.value.filename == str(missing) and info.value.message == "no such file"
+    assert str(info.value) == f"{missing}: no such file"
+    err = DecodeError("damaged", filename="a.mp4", frame=3, pts=120)
+    assert str(err) == "a.mp4: frame 3 (pts 120): damaged"
+    back = pickle.loads(pickle.dumps(err))
+    assert (str(back), back.filename, back.frame, back.pts) == (str(err), "a.mp4", 3, 120)
