@@ -160,6 +160,8 @@ class JobOption:
     const : bool, optional
         For an on/off option, the value the flag sets (its default is the
         field's default).
+    type : callable, optional
+        Parses the flag's text (e.g. ``int``); default: the text as is.
     """
 
     key: str
@@ -170,6 +172,7 @@ class JobOption:
     metavar: str | None = None
     choices: tuple[str, ...] | None = None
     const: bool | None = None
+    type: Callable[[str], Any] | None = None
 
 
 def _options(*rows: JobOption) -> dict[str, JobOption]:
@@ -195,8 +198,8 @@ OPTIONS: dict[str, JobOption] = _options(
               _choice_names(CHROMA_LOCATIONS[1:]), metavar="LOC",
               choices=CHROMA_LOCATIONS[1:]),  # not "unspecified"
     JobOption("float_maps", "--float-maps", "video",
-              "remap through float maps: faster (16-bit ~2x) but output may differ across "
-              "CPUs; the default fixed-point maps give pinnable checksums",
+              "remap through float maps: faster, but the output may differ across CPUs; the "
+              "default fixed-point maps give pinnable checksums",
               _opt_bool, const=True),
     JobOption("copy_streams", "--no-copy-streams", "video",
               "leave out audio, subtitle and data streams", _opt_bool, const=False),

@@ -171,7 +171,7 @@ def add_job_options(group: Any, kind: str, skip: tuple[str, ...] = ()) -> None:
                                default=None, help=o.help)
         else:
             group.add_argument(o.flag, dest=o.key, metavar=o.metavar, choices=o.choices,
-                               default=None, help=o.help)
+                               type=o.type, default=None, help=o.help)
 
 
 def add_color_args(p: argparse.ArgumentParser) -> None:
