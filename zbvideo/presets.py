@@ -53,11 +53,9 @@ from typing import Any
 
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, ZbVideoError
-from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.lens import model_names
 from zbvideo.geometry.projection import LambdaField
-from zbvideo.geometry.transform import Crop, Framing
-from zbvideo.settings import DEFAULT_INTERP, DEFAULT_LAMBDA, Correction
+from zbvideo.geometry.transform import Framing
 from zbvideo.warp import Interp
 
 __all__ = [
@@ -70,7 +68,6 @@ __all__ = [
     "Preset",
     "check_setting",
     "check_settings",
-    "correction_from_settings",
     "find_preset",
     "list_presets",
     "load_preset",
@@ -316,31 +313,32 @@ def parse_preset(text: str, path: Path, origin: str = "file") -> Preset:
         if k not in _TOP:
             raise unknown_key(k, _TOP, src)
     if "schema_version" not in data:
-        raise ConfigError(f"{src}: missing schema_version (add schema_version = "
-                          f"{SCHEMA_VERSION} at the top)")
+        raise ConfigError(f"missing schema_version (add schema_version = "
+                          f"{SCHEMA_VERSION} at the top)", filename=src)
     ver = data["schema_version"]
     if isinstance(ver, bool) or ver != SCHEMA_VERSION:
-        raise ConfigError(f"{src}: schema_version = {ver!r} is not supported (this version "
-                          f"reads schema_version = {SCHEMA_VERSION})")
+        raise ConfigError(f"schema_version = {ver!r} is not supported (this version "
+                          f"reads schema_version = {SCHEMA_VERSION})", filename=src)
     desc = data.get("description", "")
     if not isinstance(desc, str):
-        raise ConfigError(f"{src}: 'description' must be a string, not {_type_name(desc)}")
+        raise ConfigError(f"'description' must be a string, not {_type_name(desc)}", filename=src)
     settings: dict[str, Any] = {}
     lens = data.get("lens")
     if lens is not None:
         if isinstance(lens, str):
             lens = {"file": lens}
         if not isinstance(lens, dict):
-            raise ConfigError(f"{src}: 'lens' must be a table ([lens] with file = ...) or a "
-                              f"calibration file name, not {_type_name(lens)}")
+            raise ConfigError(f"'lens' must be a table ([lens] with file = ...) or a "
+                              f"calibration file name, not {_type_name(lens)}", filename=src)
         for k, v in lens.items():
             if k not in _LENS_KEYS:
                 raise unknown_key(k, _LENS_KEYS, f"{src}: [lens]")
             if k == "notes":
                 _string(v, f"{src}: [lens]: 'notes'")
         if "file" not in lens:
-            raise ConfigError(f"{src}: [lens] needs file = \"calibration.json\" (a Gyroflow "
-                              "profile or OpenCV calibration, relative to the preset)")
+            raise ConfigError("[lens] needs file = \"calibration.json\" (a Gyroflow "
+                              "profile or OpenCV calibration, relative to the preset)",
+                              filename=src)
         lf = Path(check_setting("lens", lens["file"], f"{src}: [lens]")).expanduser()
         settings["lens"] = str(lf if lf.is_absolute() else path.parent / lf)
         if "model" in lens:
@@ -414,7 +412,7 @@ def find_preset(name: str) -> Path:
     p = Path(name).expanduser()
     if p.suffix == ".toml" or os.sep in name or (os.altsep and os.altsep in name):
         if not p.is_file():
-            raise ConfigError(f"{p}: preset file not found")
+            raise ConfigError("preset file not found", filename=p)
         return p
     found = _candidates()
     if name in found:
@@ -433,7 +431,7 @@ def load_preset(name: str) -> Preset:
     return load_preset_file(path, origin)
 
 
-# -- merging and conversion ------------------------------------------------------------------
+# -- merging --------------------------------------------------------------------------------------
 def merge_settings(explicit: Mapping[str, Any], preset: Mapping[str, Any] | None
                    ) -> dict[str, Any]:
     """Lay explicit settings over a preset's (see the module docstring for the groups)."""
@@ -449,41 +447,3 @@ def merge_settings(explicit: Mapping[str, Any], preset: Mapping[str, Any] | None
             out.pop(k, None)
     out.update(explicit)
     return out
-
-
-def correction_from_settings(
-    s: Mapping[str, Any],
-    out_size: tuple[int, int] | None = None,
-    crop: Crop | None = None,
-) -> Correction:
-    """The :class:`Correction` of typed flat settings (missing ones take their defaults).
-
-    ``keyframes`` and the encoder keys are not part of a Correction; the caller
-    handles them. ``out_size`` and ``crop`` come from the command line only.
-
-    Raises
-    ------
-    InvalidArgumentError
-        If the values are inconsistent (e.g. two ways of giving the focal length).
-    """
-    cam = CameraSpec(
-        hfov=s.get("hfov"), vfov=s.get("vfov"), dfov=s.get("dfov"),
-        focal_mm=s.get("focal_mm"), sensor_mm=s.get("sensor_mm"),
-        focal_px=s.get("focal_px"), focal_35mm=s.get("focal_35mm"),
-        principal=s.get("principal"), pixel_aspect=s.get("pixel_aspect"),
-    )
-    if "lambda_at" in s:
-        lam = s["lambda_at"]
-    else:
-        lam = LambdaField.constant(s.get("lambda", DEFAULT_LAMBDA))
-    return Correction(
-        camera=cam,
-        lam=lam,
-        framing=Framing(s.get("framing", Framing.CORNERS.value)),
-        zoom=float(s.get("zoom", 1.0)),
-        interp=Interp(s.get("interp", DEFAULT_INTERP.value)),
-        out_size=out_size,
-        crop=crop,
-        mu=s.get("mu"),
-        profile=s.get("profile", "eq1"),
-    )
