@@ -26,7 +26,7 @@ not exist and only λ = 0 is defined; :func:`check_lambda` enforces that.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -447,11 +447,3 @@ class LambdaField:
             return f"{self.values[0]:g}"
         return ",".join(f"{a:g}:{v:g}" for a, v in zip(self.angles_deg, self.values, strict=True))
 
-
-def as_lambda_field(lam: float | LambdaField | Sequence[tuple[float, float]]) -> LambdaField:
-    """Coerce a number, a field or ``(deg, λ)`` pairs to a :class:`LambdaField`."""
-    if isinstance(lam, LambdaField):
-        return lam
-    if isinstance(lam, int | float):
-        return LambdaField.constant(float(lam))
-    return LambdaField.from_pairs(lam)

@@ -561,14 +561,6 @@ class ViewTransform:
             out[part] = np.max(need, axis=0) / self.zoom_scale
         return out
 
-    def max_rho(self) -> float:
-        """Largest ρ any output pixel asks for (at the output's corners)."""
-        cam = self.camera
-        p, q = self.canvas_coords([-0.5, self.width - 0.5], [-0.5, self.height - 0.5])
-        cx_ = (p - cam.cx) / cam.fx
-        cy_ = (q - cam.cy) / cam.fy
-        return float(self.zoom / self.R * np.hypot(cx_[:, None], cy_[None, :]).max())
-
     def describe(self) -> dict[str, object]:
         """A JSON-friendly summary of the geometry."""
         cam = self.camera
