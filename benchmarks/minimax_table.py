@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import scipy
 
-from zbvideo.geometry.distortion import eq1_sup, lambda_from_mu
 from zbvideo.geometry.optimal import MinimaxResult, RadialProfile, solve_minimax
+from zbvideo.geometry.tradeoff import eq1_sup, lambda_from_mu
 
 ROOT = Path(__file__).resolve().parents[1]
 

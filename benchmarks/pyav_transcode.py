@@ -3,9 +3,8 @@
 Decodes IN with frame threads and encodes it with libx264 crf 20 veryfast (the goal's
 settings), serially in one Python thread, as a user of PyAV would write it. Timing it
 next to ``ffmpeg -i IN -c:v libx264 -crf 20 -preset veryfast OUT`` shows what Python
-and PyAV cost by themselves (on this project's machine, 120 frames of 1080p: 4.6–4.7 s
-wall against ffmpeg's 4.4–4.6 s, and slightly less CPU, 7.9–8.1 s against 8.1–8.2 s), so zbvideo's gap to ffmpeg is the
-correction and what it does to the picture, not the loop around it.
+and PyAV cost by themselves (measured in docs/video-bench.md), so zbvideo's gap to
+ffmpeg is the correction and what it does to the picture, not the loop around it.
 
 Usage::
 

@@ -16,15 +16,11 @@ from hypothesis import strategies as st
 
 from zbvideo.analysis import analyze, error_maps, plot_heatmaps, plot_sweep, sweep
 from zbvideo.errors import ZbVideoError
-from zbvideo.geometry.distortion import (
-    Picture,
-    eq1_errors,
-    eq1_radial_parts,
-    lambda_from_mu,
-    map_errors,
-)
+from zbvideo.geometry.distortion import eq1_errors, eq1_radial_parts, map_errors
+from zbvideo.geometry.functionals import Picture
 from zbvideo.geometry.optimal import RadialProfile, eq1_minimax, solve_minimax
 from zbvideo.geometry.projection import LambdaField, rho_of_r
+from zbvideo.geometry.tradeoff import lambda_from_mu
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -15,7 +15,8 @@ from PIL import Image
 from zbvideo.analysis import output_error_maps
 from zbvideo.color.images import icc_description
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.distortion import Picture, eq1_errors, eq1_summary
+from zbvideo.geometry.distortion import eq1_errors
+from zbvideo.geometry.functionals import Picture, eq1_summary
 from zbvideo.geometry.grid import build_grid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform

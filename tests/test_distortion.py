@@ -17,20 +17,16 @@ from hypothesis import strategies as st
 
 from zbvideo.errors import GeometryError, InvalidArgumentError
 from zbvideo.geometry.distortion import (
-    Picture,
     eq1_errors,
     eq1_radial_parts,
-    eq1_summary,
-    eq1_sup,
-    lambda_from_mu,
     map_errors,
-    map_summary,
     plane_map,
     radial_curvature_error,
     radial_direct_view_error,
-    tradeoff,
 )
+from zbvideo.geometry.functionals import Picture, eq1_summary, map_summary
 from zbvideo.geometry.projection import LambdaField, d2rho_dr2, drho_dr, rho_of_r
+from zbvideo.geometry.tradeoff import eq1_sup, lambda_from_mu, tradeoff
 
 
 def _disc_R(fov_deg: float) -> float:
@@ -322,7 +318,7 @@ def test_eq1_parts_are_cancellation_free() -> None:
 
 def test_lambda_for_camera_uses_the_corner_radius() -> None:
     from zbvideo.geometry.camera import Camera
-    from zbvideo.geometry.distortion import lambda_for_camera
+    from zbvideo.geometry.tradeoff import lambda_for_camera
 
     # 1920×1080 at 90° horizontal: half-width tan 45° = 1, half-height 1080/1920 (pixel edges).
     cam = Camera.from_hfov(1920, 1080, 90.0)

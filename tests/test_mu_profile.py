@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 
 from zbvideo.geometry.camera import Camera, CameraSpec
-from zbvideo.geometry.distortion import Picture, lambda_for_camera, map_errors
+from zbvideo.geometry.distortion import map_errors
+from zbvideo.geometry.functionals import Picture
 from zbvideo.geometry.grid import build_grid, max_grid_error
 from zbvideo.geometry.optimal import eq1_minimax
 from zbvideo.geometry.projection import LambdaField
+from zbvideo.geometry.tradeoff import lambda_for_camera
 from zbvideo.geometry.transform import ViewTransform
 from zbvideo.settings import Correction, apply_grid, optimal_profile_cached
 from zbvideo.warp import Interp

@@ -29,18 +29,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.errors import InvalidArgumentError, OutputFileError, ZbVideoError
-from zbvideo.geometry.distortion import (
-    ErrorSummary,
-    Picture,
-    eq1_errors,
-    eq1_summary,
-    lambda_from_mu,
-    map_errors,
-    map_summary,
-    plane_map,
-)
+from zbvideo.geometry.distortion import eq1_errors, map_errors, plane_map
+from zbvideo.geometry.functionals import ErrorSummary, Picture, eq1_summary, map_summary
 from zbvideo.geometry.grid import RemapGrid
 from zbvideo.geometry.projection import LambdaField, check_lambda
+from zbvideo.geometry.tradeoff import lambda_from_mu
 from zbvideo.geometry.transform import ViewTransform
 from zbvideo.io.output import atomic_output, check_output
 
@@ -63,7 +56,7 @@ F64 = NDArray[np.float64]
 PLOT_FORMATS = (".png", ".pdf", ".svg")
 
 #: With a per-direction λ, K is infinite at the principal point (see
-#: :func:`~zbvideo.geometry.distortion.map_summary`); the functionals leave out
+#: :func:`~zbvideo.geometry.functionals.map_summary`); the functionals leave out
 #: the disc of this fraction of R around it.
 CENTRE_EXCLUSION = 0.05
 
@@ -146,7 +139,7 @@ def analyze(
     lam : float or LambdaField, optional
         λ; default 0 (stereographic) unless μ is given.
     mu : float, optional
-        Choose λ as :func:`~zbvideo.geometry.distortion.lambda_from_mu` (sup norms).
+        Choose λ as :func:`~zbvideo.geometry.tradeoff.lambda_from_mu` (sup norms).
 
     Returns
     -------

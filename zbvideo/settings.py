@@ -6,7 +6,7 @@ interpolation). It is resolved against a picture's size with
 :meth:`Correction.transform`, which gives the pure
 :class:`~zbvideo.geometry.transform.ViewTransform`; grids are built from that.
 Everything that needs the picture's field of view is resolved there, once:
-λ chosen from μ (:func:`~zbvideo.geometry.distortion.lambda_for_camera`) and
+λ chosen from μ (:func:`~zbvideo.geometry.tradeoff.lambda_for_camera`) and
 the numerically optimal radial profile
 (:func:`~zbvideo.geometry.optimal.optimal_profile`, cached per ``(R, μ)``).
 """
@@ -181,7 +181,7 @@ class Correction:
                     raise GeometryError(
                         f"the lens's picture reaches {math.degrees(2 * th):.1f}° across: only "
                         "λ = 0 is defined there, so --mu has nothing to choose; give --lambda 0")
-                from zbvideo.geometry.distortion import lambda_from_mu
+                from zbvideo.geometry.tradeoff import lambda_from_mu
 
                 # Equation 1 maps ray angles here: its disc is R = tan of the corner ray's angle.
                 lam = LambdaField.constant(lambda_from_mu(self.mu, math.tan(th)))
@@ -196,7 +196,7 @@ class Correction:
                                  self.crop, self.zoom, profile=prof)
         lam = self.lam
         if self.mu is not None:
-            from zbvideo.geometry.distortion import lambda_for_camera
+            from zbvideo.geometry.tradeoff import lambda_for_camera
 
             lam = LambdaField.constant(lambda_for_camera(self.mu, cam))
         return ViewTransform(cam, lam, self.framing, self.out_size, self.crop, self.zoom)

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from zbvideo.errors import InvalidArgumentError
 
 if TYPE_CHECKING:
-    from zbvideo.geometry.distortion import Picture
+    from zbvideo.geometry.functionals import Picture
 
 # The library (numpy, scipy.optimize, matplotlib) is imported inside run(): every
 # zbvideo command builds this parser, and only `analyze` needs it.
@@ -78,7 +78,7 @@ def parse_aspect(text: str) -> float:
 
 def picture_from_args(args: argparse.Namespace) -> Picture:
     """The :class:`Picture` the field-of-view and shape flags describe."""
-    from zbvideo.geometry.distortion import Picture
+    from zbvideo.geometry.functionals import Picture
     from zbvideo.settings import parse_size
 
     given = [(k, getattr(args, k)) for k in ("hfov", "vfov", "dfov")
@@ -118,8 +118,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``analyze``; returns the exit status."""
     from zbvideo.analysis import analyze, check_plot_path, plot_heatmaps, plot_sweep, sweep
     from zbvideo.cli.common import print_json
-    from zbvideo.geometry.distortion import lambda_from_mu
     from zbvideo.geometry.projection import LambdaField
+    from zbvideo.geometry.tradeoff import lambda_from_mu
 
     picture = picture_from_args(args)
     lam: float | LambdaField | None = args.lam

@@ -40,13 +40,12 @@ from scipy.optimize import minimize, minimize_scalar
 
 from zbvideo.errors import GeometryError, InvalidArgumentError
 from zbvideo.geometry.distortion import (
-    _check_mu,
-    _check_R,
     eq1_radial_parts,
     radial_curvature_error,
     radial_direct_view_error,
-    radial_sup,
 )
+from zbvideo.geometry.functionals import radial_sup
+from zbvideo.geometry.tradeoff import _check_mu, _check_R
 
 __all__ = ["MinimaxResult", "RadialProfile", "eq1_minimax", "optimal_profile", "solve_minimax"]
 
