@@ -14,7 +14,8 @@ neither (:func:`write_image` reports what it dropped).
 
 TIFF is written with ``tifffile`` when it is installed (alpha tagged as
 unassociated alpha, ICC profile embedded, lossless deflate); otherwise with
-OpenCV (LZW, no metadata, alpha as an untagged fourth sample).
+OpenCV (LZW, no metadata, alpha as an untagged fourth sample). The EXIF and TIFF
+tag handling behind this is :mod:`zbvideo.io.still_tags`.
 
 Errors: unreadable, non-image or truncated files raise
 :class:`~zbvideo.errors.InputFileError` naming the file; sample types or alpha
@@ -27,10 +28,8 @@ from __future__ import annotations
 import contextlib
 import os
 import re
-import struct
 import tempfile
 import threading
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -41,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.errors import InputFileError, OutputFileError
+from zbvideo.io import still_tags
 from zbvideo.io.output import atomic_output, check_input
 from zbvideo.io.probe import still_format
 
@@ -84,10 +84,6 @@ _METADATA_FORMATS = frozenset({"png", "jpeg"})
 
 _READABLE = frozenset({"png", "jpeg", "tiff", "webp", "bmp"})
 
-#: EXIF tags used here.
-_TAG_ORIENTATION = 0x0112
-_TAG_EXIF_IFD = 0x8769
-_TAG_FOCAL_35MM = 0xA405
 
 #: Messages of libjpeg/libpng/libtiff that mean the file is damaged.
 _DAMAGE_MARKERS = ("premature end", "corrupt", "error", "truncated", "invalid", "bad ")
@@ -215,179 +211,6 @@ def _damage(lines: list[str]) -> str | None:
     return None
 
 
-def _exif_tags(exif: bytes) -> tuple[int, float | None]:
-    """Orientation and 35 mm-equivalent focal length of an EXIF block (read with Pillow)."""
-    from PIL import Image
-
-    ex = Image.Exif()
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            ex.load(exif if exif.startswith(b"Exif\x00\x00") else b"Exif\x00\x00" + exif)
-            orient = int(ex.get(_TAG_ORIENTATION, 1) or 1)
-            focal = ex.get_ifd(_TAG_EXIF_IFD).get(_TAG_FOCAL_35MM)
-    except Exception:  # a damaged EXIF block must not stop the picture from loading
-        return 1, None
-    if orient not in range(1, 9):
-        orient = 1
-    try:
-        f35 = float(focal) if focal is not None else None
-    except (TypeError, ValueError):
-        f35 = None
-    return orient, (f35 if f35 is not None and f35 > 0 else None)
-
-
-def _tiff_icc(path: Path) -> bytes | None:
-    """ICC profile of a TIFF (OpenCV returns no TIFF metadata), via tifffile if installed."""
-    try:
-        import tifffile
-    except ImportError:
-        return None
-    try:
-        with tifffile.TiffFile(path) as tf:
-            icc = tf.pages[0].iccprofile
-    except Exception:  # unreadable metadata must not stop the picture from loading
-        return None
-    return bytes(icc) if icc else None
-
-
-def _read_tiff_samples(path: Path) -> NDArray | None:
-    """The stored samples of a TIFF's first page via tifffile (None: let OpenCV read it).
-
-    OpenCV decodes 8-bit RGBA TIFFs through libtiff's RGBA interface, which
-    premultiplies unassociated alpha (colour is lost where alpha is low);
-    tifffile returns the samples as stored. Only plain RGB/grey layouts are
-    taken here; anything else (palette, CMYK, YCbCr, codecs tifffile lacks
-    without ``imagecodecs``) is left to OpenCV.
-    """
-    try:
-        import tifffile
-    except ImportError:
-        return None
-    try:
-        with tifffile.TiffFile(path) as tf:
-            page = tf.pages[0]
-            photometric = int(page.photometric)
-            spp = int(page.samplesperpixel)
-            if page.dtype not in (np.uint8, np.uint16, np.float32):
-                return None
-            if not ((photometric == 2 and spp in (3, 4)) or (photometric == 1 and spp in (1, 2))):
-                return None  # not RGB(A) / grey(+alpha): OpenCV converts it
-            data = page.asarray()
-    except Exception:  # unsupported codec or layout: OpenCV's turn (it reports damage)
-        return None
-    if page.planarconfig == 2 and data.ndim == 3 and spp > 1:  # separate planes
-        data = np.moveaxis(data, 0, -1)
-    if data.ndim != (2 if spp == 1 else 3):
-        return None
-    if spp == 2:  # grey + alpha → BGRA, as OpenCV returns grey-alpha PNGs
-        data = np.concatenate([data[..., :1]] * 3 + [data[..., 1:2]], axis=2)
-    elif spp == 3:
-        data = data[..., ::-1]
-    elif spp == 4:
-        data = data[..., [2, 1, 0, 3]]
-    return np.ascontiguousarray(data)
-
-
-def _tiff_photometric(path: Path) -> int | None:
-    """The TIFF's PhotometricInterpretation tag (262), read with Pillow; None if unknown."""
-    from PIL import Image
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # Pillow's complaints are not ours to print
-            with Image.open(path) as im:
-                value = im.tag_v2.get(262)
-    except Exception:
-        return None
-    return int(value) if isinstance(value, int) else None
-
-
-def _tiff_unassociated_alpha_8bit(path: Path, img: NDArray) -> bool:
-    """True when OpenCV read an 8-bit RGBA TIFF whose alpha is tagged unassociated."""
-    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 4:
-        return False
-    from PIL import Image
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # Pillow's complaints are not ours to print
-            with Image.open(path) as im:
-                extra = im.tag_v2.get(338)  # ExtraSamples
-    except Exception:
-        return False
-    first = extra[0] if isinstance(extra, tuple) and extra else extra
-    return first == 2
-
-
-def _unpremultiply(img: NDArray) -> NDArray:
-    """Undo libtiff's premultiplication of 8-bit BGRA (exact where alpha is 255)."""
-    a = img[..., 3:4].astype(np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = np.where(a > 0, img[..., :3] * (255.0 / a), 0.0)
-    out = img.copy()
-    out[..., :3] = np.clip(np.rint(c), 0, 255).astype(np.uint8)
-    return out
-
-
-def _tiff_tags(path: Path) -> tuple[int, float | None]:
-    """Orientation and 35 mm focal length of a TIFF (its own tags), via Pillow.
-
-    A TIFF's IFD0 holds its structure (sizes, strips), so it is not carried as
-    an EXIF block into other formats; only these two values are read.
-    """
-    from PIL import Image
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # Pillow's complaints are not ours to print
-            with Image.open(path) as im:
-                ex = im.getexif()
-                raw = b"Exif\x00\x00" + ex.tobytes().removeprefix(b"Exif\x00\x00")
-    except Exception:  # Pillow cannot open every TIFF OpenCV reads (16-bit RGB)
-        return 1, None
-    return _exif_tags(raw)
-
-
-def _set_orientation_upright(exif: bytes) -> bytes:
-    """The EXIF block with its IFD0 Orientation (0x0112) set to 1, edited in place.
-
-    Editing the one entry keeps every other byte (maker notes hold absolute
-    offsets that a re-serialisation would break).
-    """
-    if len(exif) < 8 or exif[:2] not in (b"II", b"MM"):
-        return exif
-    end = "<" if exif[:2] == b"II" else ">"
-    try:
-        (ifd0,) = struct.unpack_from(end + "I", exif, 4)
-        (count,) = struct.unpack_from(end + "H", exif, ifd0)
-        out = bytearray(exif)
-        for k in range(count):
-            pos = ifd0 + 2 + 12 * k
-            tag, typ = struct.unpack_from(end + "HH", exif, pos)
-            if tag == _TAG_ORIENTATION and typ == 3:  # SHORT, value inline
-                struct.pack_into(end + "H", out, pos + 8, 1)
-                return bytes(out)
-    except struct.error:
-        return exif
-    return exif
-
-
-def _apply_orientation(image: NDArray, orientation: int) -> NDArray:
-    """Turn a stored picture upright following its EXIF orientation (1–8)."""
-    ops = {
-        1: lambda a: a,
-        2: lambda a: a[:, ::-1],                      # mirrored horizontally
-        3: lambda a: a[::-1, ::-1],                   # rotated 180°
-        4: lambda a: a[::-1, :],                      # mirrored vertically
-        5: lambda a: a.swapaxes(0, 1),                # transposed
-        6: lambda a: np.rot90(a, -1),                 # shown rotated 90° clockwise
-        7: lambda a: a[::-1, ::-1].swapaxes(0, 1),    # transversed
-        8: lambda a: np.rot90(a, 1),                  # shown rotated 90° counter-clockwise
-    }
-    return np.ascontiguousarray(ops[orientation](image))
-
-
 def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
     """Read a still picture in its own bit depth and channels.
 
@@ -429,13 +252,13 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
     if fmt not in _READABLE:
         raise InputFileError(f"{p}: {fmt.upper()} pictures are not supported; convert to "
                              "16-bit TIFF or PNG")
-    if fmt == "tiff" and _tiff_photometric(p) == 5:
+    if fmt == "tiff" and still_tags.tiff_photometric(p) == 5:
         raise InputFileError(f"{p}: CMYK TIFF (print separations) is not supported; convert "
                              "it to RGB with its colour profile first")
     img = None
     if fmt == "tiff":
         with _captured_c_stderr():  # tifffile's log lines; OpenCV reports damage below
-            img = _read_tiff_samples(p)
+            img = still_tags.read_tiff_samples(p)
     types: object = None
     blobs: object = None
     lines: list[str] = []
@@ -446,8 +269,8 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
             except cv2.error as exc:
                 img, types, blobs = None, None, None
                 lines.append(str(exc).strip().splitlines()[-1])
-        if fmt == "tiff" and img is not None and _tiff_unassociated_alpha_8bit(p, img):
-            img = _unpremultiply(img)
+        if fmt == "tiff" and img is not None and still_tags.tiff_unassociated_alpha_8bit(p, img):
+            img = still_tags.unpremultiply(img)
     damage = _damage(lines)
     if img is None or img.size == 0:
         reason = damage or (lines[0] if lines else None)
@@ -473,14 +296,14 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
         elif kind == cv2.IMAGE_METADATA_ICCP and data:
             icc = data
     if fmt == "tiff":
-        icc = icc or _tiff_icc(p)
-        orientation, focal = _tiff_tags(p)
+        icc = icc or still_tags.tiff_icc(p)
+        orientation, focal = still_tags.tiff_tags(p)
     else:
-        orientation, focal = _exif_tags(exif) if exif else (1, None)
+        orientation, focal = still_tags.exif_tags(exif) if exif else (1, None)
     if orientation != 1:
-        img = _apply_orientation(img, orientation)
+        img = still_tags.apply_orientation(img, orientation)
         if exif is not None:
-            exif = _set_orientation_upright(exif)
+            exif = still_tags.set_orientation_upright(exif)
     info = ImageInfo(
         format=fmt,
         width=int(img.shape[1]),
