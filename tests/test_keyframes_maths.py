@@ -114,13 +114,13 @@ def test_fit_zoom_from_the_cached_boundary_is_the_direct_search(
         principal: tuple[float, float] | None) -> None:
     # Fit framing reads its boundary samples (and their radii) from a per-camera cache: the
     # zoom must be what sampling the boundary afresh and mapping it gives, bit for bit.
-    from zbvideo.geometry.transform import _FIT_SAMPLES
+    from zbvideo.geometry.framing import FIT_SAMPLES
 
     corr = Correction(camera=CameraSpec(hfov=140.0, principal=principal), framing=Framing.FIT)
     for lam in (0.0, 0.2, 0.9):
         tf = replace(corr, lam=LambdaField.constant(lam)).transform(*SIZE)
         (left, top), (right, _), (_, bottom), _ = tf.camera.corners_xy()
-        s = np.linspace(0.0, 1.0, _FIT_SAMPLES)
+        s = np.linspace(0.0, 1.0, FIT_SAMPLES)
         bx = np.concatenate([left + (right - left) * s, np.full_like(s, right),
                              right - (right - left) * s, np.full_like(s, left)])
         by = np.concatenate([np.full_like(s, top), top + (bottom - top) * s,

@@ -30,7 +30,6 @@ corner, so the framings are unchanged. Perspective pictures only (no lens).
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field, replace
 from enum import StrEnum
@@ -41,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from zbvideo.errors import GeometryError, InvalidArgumentError
 from zbvideo.geometry.camera import Camera
+from zbvideo.geometry.framing import fill_zoom, fit_zoom, fit_zoom_at, hfov_zoom
 from zbvideo.geometry.lens import Lens
 from zbvideo.geometry.projection import (
     LambdaField,
@@ -57,13 +57,6 @@ if TYPE_CHECKING:
 __all__ = ["Crop", "Framing", "ViewTransform"]
 
 F64 = NDArray[np.float64]
-
-#: Input boundary samples per side used to find the ``fit`` zoom.
-_FIT_SAMPLES = 4097
-
-#: Largest λ for which :meth:`ViewTransform.zoom_at` searches only the samples that can be
-#: extreme (:func:`_fit_candidates`); above it, every sample.
-_FIT_LAM_HI = 1.0 - 2.0**-10
 
 
 class Framing(StrEnum):
@@ -123,75 +116,30 @@ class Crop:
             ) from None
         return cls(x, y, w, h)
 
+    def narrowed_to(self, aspect: float) -> Crop:
+        """This rectangle narrowed about its centre to ``width / height = aspect`` (> 0).
 
-@functools.lru_cache(maxsize=16)
-def _fit_boundary(cam: Camera) -> tuple[F64, F64, F64]:
-    """The input's boundary samples of fit framing and their plane radii (made once per camera:
-    a λ keyframe schedule makes a fit transformation at ~100 λ).
-
-    Returns
-    -------
-    x, y, r : numpy.ndarray of float64, shape (4 · _FIT_SAMPLES,)
-        Points along the four picture edges (pixel edges, focal units, clockwise from the
-        top-left corner) and ``np.hypot(x, y)``; read-only.
-    """
-    (left, top), (right, _), (_, bottom), _ = cam.corners_xy()
-    s = np.linspace(0.0, 1.0, _FIT_SAMPLES)
-    bx = np.concatenate([left + (right - left) * s, np.full_like(s, right),
-                         right - (right - left) * s, np.full_like(s, left)])
-    by = np.concatenate([np.full_like(s, top), top + (bottom - top) * s,
-                         np.full_like(s, bottom), bottom - (bottom - top) * s])
-    br = np.hypot(bx, by)
-    for a in (bx, by, br):
-        a.setflags(write=False)
-    return bx, by, br
-
-
-@functools.lru_cache(maxsize=16)
-def _fit_candidates(cam: Camera) -> tuple[NDArray[np.intp], ...]:
-    """The boundary samples of fit framing that can give its zoom at some λ in
-    ``[0, _FIT_LAM_HI]``.
-
-    Returns
-    -------
-    tuple of numpy.ndarray of intp
-        Indices into :func:`_fit_boundary`'s samples, for the four extremes the zoom takes:
-        largest image x (samples with x > 0), smallest x (x < 0), largest y, smallest y.
-
-    Notes
-    -----
-    A sample's image ``x ρ(r; λ)/r`` is linear in λ (Equation 1 is), so a sample whose
-    image lies below another's at λ = 0 and at ``_FIT_LAM_HI``, by more than any rounding
-    (1e-9 relative), lies below it at every λ between and is never the extreme: it is left
-    out (tested against the extremes at nine λ). The extremes over the rest are the same
-    floats as over all samples. (At λ = 1 the images of a whole edge coincide up to
-    rounding: λ closer to 1 takes every sample.)
-    """
-    bx, by, br = _fit_boundary(cam)
-    R = cam.corner_radius()
-    ends = []
-    for lam in (0.0, _FIT_LAM_HI):
-        rho = rho_of_r(br, lam, R)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sc = np.where(br > 0, rho / br, 0.0)
-        ends.append((bx * sc, by * sc))
-    out = []
-    for axis, side, sign in ((0, bx > 0, 1.0), (0, bx < 0, -1.0), (1, by > 0, 1.0),
-                             (1, by < 0, -1.0)):
-        idx = np.flatnonzero(side)
-        f0, f1 = sign * ends[0][axis][idx], sign * ends[1][axis][idx]
-        margin = 1e-9 * max(float(np.abs(f0).max()), float(np.abs(f1).max()))
-        keep = np.ones(idx.size, dtype=bool)
-        for s in np.linspace(0.0, 1.0, 9):
-            j = int(np.argmax((1.0 - s) * f0 + s * f1))
-            keep &= ~((f0 < f0[j] - margin) & (f1 < f1[j] - margin))
-        out.append(idx[keep])
-    return tuple(out)
+        Returns ``self`` when the aspect already matches (to 1e-9 relative).
+        """
+        have = self.width / self.height
+        if aspect > have * (1 + 1e-9):
+            h = self.width / aspect
+            return Crop(self.x, self.y + (self.height - h) / 2.0, self.width, h)
+        if aspect < have * (1 - 1e-9):
+            w = self.height * aspect
+            return Crop(self.x + (self.width - w) / 2.0, self.y, w, self.height)
+        return self
 
 
 @dataclass(frozen=True)
 class ViewTransform:
     """Zorin–Barr correction of one perspective picture.
+
+    The class is somewhat over 300 lines because it is the one place where an
+    output pixel's source is derived (validation, the three parametrisations of
+    step 3 — Equation 1, lens, profile — and the maps both ways share its fields);
+    splitting the maps apart would scatter that one derivation. The framings'
+    zoom searches are functions in :mod:`~zbvideo.geometry.framing`.
 
     Parameters
     ----------
@@ -268,15 +216,7 @@ class ViewTransform:
                 )
         object.__setattr__(self, "out_size", size)
         # Narrow the crop to the output's aspect (pixel shape stays the canvas's).
-        want = size[0] / size[1]
-        have = crop.width / crop.height
-        if want > have * (1 + 1e-9):
-            h = crop.width / want
-            crop = Crop(crop.x, crop.y + (crop.height - h) / 2.0, crop.width, h)
-        elif want < have * (1 - 1e-9):
-            w = crop.height * want
-            crop = Crop(crop.x + (crop.width - w) / 2.0, crop.y, w, crop.height)
-        object.__setattr__(self, "view", crop)
+        object.__setattr__(self, "view", crop.narrowed_to(size[0] / size[1]))
         object.__setattr__(self, "zoom", self._framing_zoom() / self.zoom_scale)
 
     # -- derived geometry --------------------------------------------------------------
@@ -334,63 +274,26 @@ class ViewTransform:
         return rho * c, rho * s
 
     def _framing_zoom(self) -> float:
-        cam = self.camera
-        (left, top), (right, _), (_, bottom), _ = cam.corners_xy()
-        R = self.R
+        """The zoom of this framing (the searches are :mod:`~zbvideo.geometry.framing`)."""
         if self.framing is Framing.CORNERS:
             return 1.0
         if self.framing is Framing.FILL:
-            return self._fill_zoom()
+            # The rim at pixel edges, so that each output pixel's footprint is covered.
+            xs = np.arange(-0.5, self.width, 0.5)
+            ys = np.arange(-0.5, self.height, 0.5)
+            rim_y = np.array([-0.5, self.height - 0.5])
+            rim_x = np.array([-0.5, self.width - 0.5])
+
+            def shown(z: float) -> bool:
+                object.__setattr__(self, "zoom", z)
+                u1, _ = self.source_coords(xs, rim_y)
+                u2, _ = self.source_coords(rim_x, ys)
+                return bool(np.isfinite(u1).all() and np.isfinite(u2).all())
+
+            return fill_zoom(shown)
         if self.framing is Framing.HFOV:
-            ex, ey = np.array([right, left]), np.zeros(2)
-            px, _ = self._forward_plane(ex, ey)
-            # ρ⃗ = zoom·c/R must put each edge image on the canvas edge c = edge.
-            return float(max(R * px[0] / right, R * px[1] / left))
-        # FIT: every boundary point's image must stay inside the canvas rectangle.
-        bx, by, br = _fit_boundary(cam)
-        px, py = self._forward_plane(bx, by, br)
-        need = [R * px[px > 0].max() / right, R * px[px < 0].min() / left,
-                R * py[py > 0].max() / bottom, R * py[py < 0].min() / top]
-        return float(max(need))
-
-    def _fill_zoom(self) -> float:
-        """Largest zoom at which the output frame's rim (pixel edges) shows the input.
-
-        Each rim pixel's source moves outwards along its ray as the zoom grows
-        and the input rectangle is star-shaped about the principal point, so
-        "all rim pixels shown" holds on an interval ``(0, z*]``: found by
-        bisection (to 1e-10 relative). Interior pixels lie on the same rays
-        closer in and are then shown too.
-        """
-        # The rim at pixel edges, so that each output pixel's footprint is covered.
-        xs = np.arange(-0.5, self.width, 0.5)
-        ys = np.arange(-0.5, self.height, 0.5)
-        rim_y = np.array([-0.5, self.height - 0.5])
-        rim_x = np.array([-0.5, self.width - 0.5])
-
-        def shown(z: float) -> bool:
-            object.__setattr__(self, "zoom", z)
-            u1, _ = self.source_coords(xs, rim_y)
-            u2, _ = self.source_coords(rim_x, ys)
-            return bool(np.isfinite(u1).all() and np.isfinite(u2).all())
-
-        hi = 1.0
-        while shown(hi) and hi < 1e3:
-            hi *= 2.0
-        lo = hi / 2.0
-        while not shown(lo):
-            lo /= 2.0
-            if lo < 1e-6:
-                raise GeometryError("no zoom shows the input on every output pixel (fill)")
-        for _ in range(60):
-            mid = 0.5 * (lo + hi)
-            if shown(mid):
-                lo = mid
-            else:
-                hi = mid
-            if hi - lo <= 1e-10 * hi:
-                break
-        return lo
+            return hfov_zoom(self.camera, self._forward_plane)
+        return fit_zoom(self.camera, self._forward_plane)
 
     # -- maps ------------------------------------------------------------------------------
     def canvas_coords(self, xs: ArrayLike, ys: ArrayLike) -> tuple[F64, F64]:
@@ -526,9 +429,9 @@ class ViewTransform:
         -------
         numpy.ndarray of float64, shape (n,)
             ``replace(self, lam=LambdaField.constant(λ)).zoom`` for each λ, bit for bit.
-            Fit framing without a lens or profile is searched for all λ at once, on the few
-            boundary samples that can be extreme (:func:`_fit_candidates`): microseconds
-            per λ instead of a transformation's 0.4 ms search at 720p.
+            Fit framing without a lens or profile is searched for all λ at once
+            (:func:`~zbvideo.geometry.framing.fit_zoom_at`), on the few boundary samples
+            that can be extreme, instead of one transformation's search per λ.
         """
         lams = np.asarray(lams, dtype=np.float64).reshape(-1)
         if self.framing is Framing.CORNERS:
@@ -536,30 +439,7 @@ class ViewTransform:
         if self.framing is not Framing.FIT or self.lens is not None or self.profile is not None:
             return np.array([replace(self, lam=LambdaField.constant(float(v))).zoom
                              for v in lams])
-        cam = self.camera
-        (left, top), (right, _), (_, bottom), _ = cam.corners_xy()
-        bx, by, br = _fit_boundary(cam)
-        R = self.R
-        # The arithmetic of _forward_plane and _framing_zoom, elementwise, on the samples that
-        # can be extreme (the same floats: see _fit_candidates); px > 0 exactly where x > 0.
-        sides = (bx > 0, bx < 0, by > 0, by < 0)
-        out = np.empty(lams.shape)
-        near_one = lams > _FIT_LAM_HI
-        for part, sets in ((~near_one, _fit_candidates(cam)),
-                           (near_one, tuple(np.flatnonzero(m) for m in sides))):
-            if not part.any():
-                continue
-            lam = lams[part, None]
-            need = []
-            for idx, b, edge, largest in zip(sets, (bx, bx, by, by), (right, left, bottom, top),
-                                              (True, False, True, False), strict=True):
-                r = br[idx]
-                rho = rho_of_r(r, lam, R)
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    p = b[idx] * np.where(r > 0, rho / r, 0.0)
-                need.append(R * (p.max(axis=1) if largest else p.min(axis=1)) / edge)
-            out[part] = np.max(need, axis=0) / self.zoom_scale
-        return out
+        return fit_zoom_at(self.camera, lams) / self.zoom_scale
 
     def describe(self) -> dict[str, object]:
         """A JSON-friendly summary of the geometry."""
