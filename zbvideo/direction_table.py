@@ -1,7 +1,7 @@
 """Remap grids of per-direction λ fields that change over time, from one table.
 
 With λ depending on the direction φ (paper §5.4) the map is no longer radial, and
-an exact grid solves Equation 1 at every sample (about 0.5 s for a 720p frame). But
+an exact grid solves Equation 1 at every sample (slow: docs/bench.md). But
 each sample's source still lies on its own ray through the principal point (Equation 1
 keeps directions), at a distance that depends only on the sample's ρ and on the λ of
 its direction:
@@ -123,7 +123,7 @@ class _Plane:
         """Float maps reading a table over φ at each sample's angle index (made once).
 
         The table has its row twice and the samples read row 0 (weight 1): with one row
-        every read would take OpenCV's slow border path (~1.6x the time).
+        every read would take OpenCV's slow border path (docs/bench.md).
         """
         if self._angle_maps is None:
             a = (self.phi() * (ANGLE_SAMPLES / (2.0 * math.pi))).astype(np.float32)

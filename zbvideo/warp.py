@@ -132,7 +132,7 @@ def remap_plane(
     if res.ndim == 2 and plane.ndim == 3:  # OpenCV drops a trailing 1-channel axis
         res = res[:, :, None]
     if grid.valid is not None:
-        # cv2.copyTo with a mask is ~25x faster than numpy boolean-index assignment here.
+        # cv2.copyTo with a mask is much faster than numpy boolean-index assignment (docs/bench.md).
         fill_img = np.empty_like(res)
         fill_img[...] = fill
         cv2.copyTo(fill_img, (~grid.valid).view(np.uint8), res)

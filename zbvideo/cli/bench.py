@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         ),
     )
     p.add_argument("--quick", action="store_true",
-                   help="960x540, 5 repeats, fps scaled from Mpx/s (a few seconds)")
+                   help="960x540, 5 repeats, fps scaled from Mpx/s")
     p.add_argument("--size", metavar="WxH",
                    help="frame size for maps, errors and Mpx/s (default 1920x1080; quick "
                         "960x540)")

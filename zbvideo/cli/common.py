@@ -63,8 +63,8 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
                    help="radial map: eq1 (default, Equation 1) or optimal (the numerically "
                         "solved minimax map for the picture and --mu: at μ=0.5 its largest "
                         "μK+(1-μ)D is 40%% lower than Equation 1's best at 60°, 9%% at 120°, "
-                        "2%% at 150° (docs/minimax.md); solving takes ~2-60 s per field of "
-                        "view and μ, once per run)")
+                        "2%% at 150° (docs/minimax.md); solved once per run, for the field of "
+                        "view and μ)")
     t.add_argument("--keyframes", metavar="FILE",
                    help="λ over time (and direction) from a TOML keyframe file (video)")
     t.add_argument("--framing", choices=[f.value for f in Framing],

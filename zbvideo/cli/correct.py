@@ -68,7 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    choices=CHROMA_LOCATIONS[1:],
                    help="chroma siting to assume instead of the file's")
     v.add_argument("--float-maps", action="store_true",
-                   help="remap through float maps: faster (16-bit ~2x) but output may differ "
+                   help="remap through float maps: faster (docs/bench.md) but output may differ "
                         "across CPUs; the default fixed-point maps give pinnable checksums")
     v.add_argument("--no-copy-streams", dest="copy_streams", action="store_false",
                    help="leave out audio, subtitle and data streams")

@@ -279,7 +279,7 @@ def radial_sup(
     value, r : float
         ``max E`` and its radius.
     """
-    from scipy.optimize import minimize_scalar  # lazy: scipy.optimize takes ~0.5 s to import
+    from scipy.optimize import minimize_scalar  # lazy: scipy.optimize is slow to import
 
     r = np.linspace(r_lo, r_hi, max(n, 3))
     v = np.asarray(f(r), np.float64)

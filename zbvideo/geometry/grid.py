@@ -45,7 +45,7 @@ TABLE_TOLERANCE_PX = 1e-5
 EDGE_SLACK_PX = 1e-4
 
 #: Pixels per chunk when building a grid (keeps temporaries in cache and memory flat).
-_CHUNK_PIXELS = 1 << 16  # 64k: float64 temporaries of 512 KB stay in L2 (1080p: 48 -> 31 ms)
+_CHUNK_PIXELS = 1 << 16  # 64k: float64 temporaries of 512 KB stay in L2 (docs/bench.md)
 
 
 @dataclass(frozen=True)

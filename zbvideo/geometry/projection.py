@@ -408,7 +408,7 @@ class LambdaField:
         return max(self.values)
 
     def _interpolator(self) -> PchipInterpolator:
-        # Imported here: scipy.interpolate costs ~0.5 s of start-up for every command.
+        # Imported here: scipy.interpolate would slow down the start-up of every command.
         from scipy.interpolate import PchipInterpolator
 
         a = np.asarray(self.angles_deg)

@@ -330,8 +330,8 @@ class FrameWarper:
         (limited/TV range) black luma is ``16 << (bits - 8)``. RGB black is 0.
     float_maps : bool
         Sample through the float32 maps instead of fixed-point ones. With
-        OpenCV 5.1 this is faster (4K bilinear, one thread: 8-bit 34 vs 39 ms,
-        16-bit 34 vs 65 ms) and exact to float precision rather than 1/32 px,
+        OpenCV 5.1 this is faster (docs/bench.md) and exact to float precision
+        rather than 1/32 px,
         but the float SIMD path may round differently on other CPUs, so the
         default (fixed point, integer arithmetic for 8-bit) is the one whose
         frame checksums can be pinned.
