@@ -1,7 +1,7 @@
 """Equation 1 (forward, inverse, derivatives) and the per-angle λ field.
 
 Reference values are derived in the comments from the closed forms of
-DESIGN.md §1: ``ρ(θ) = λ tanθ/tanΘ + (1-λ) tan(θ/2)/tan(Θ/2)``.
+docs/maths.md §2: ``ρ(θ) = λ tanθ/tanΘ + (1-λ) tan(θ/2)/tan(Θ/2)``.
 """
 
 from __future__ import annotations

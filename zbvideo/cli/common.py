@@ -29,7 +29,7 @@ def _pair(text: str, what: str) -> tuple[float, float]:
 
 
 def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> None:
-    """Add the camera, λ and framing flags of DESIGN.md §4.
+    """Add the camera, λ and framing flags (README: "Geometry").
 
     ``output_size=False`` leaves out ``--size`` (for commands where it means
     something else; they may add their own flag with ``dest="size"``).

@@ -7,7 +7,7 @@ pixels back into integer planes. They frame the OCIO conversion of
 ``--resample-in linear``: planes → R'G'B' → linear → remap → R'G'B' → planes.
 
 Subsampled chroma is upsampled for the conversion and downsampled back
-(:class:`ChromaResampler`), aware of its siting (DESIGN.md §2: sample ``i``
+(:class:`ChromaResampler`), aware of its siting (docs/conventions.md §3: sample ``i``
 of a chroma plane sits at luma position ``sub·i + offset``):
 
 - *up*: linear interpolation at each luma position, edges replicated

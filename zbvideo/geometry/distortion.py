@@ -253,7 +253,7 @@ def radial_curvature_error(
 ) -> F64:
     """Closed-form K of a radial map ``ρ(r)``, ``ψ = φ`` (``R0 = 1``).
 
-    ``K = (ρ''² + 3 ((ρ/r - ρ')/r)²) / min(ρ'², (ρ/r)²)²`` (module docstring: the
+    ``K = (ρ''² + 3 ((ρ/r - ρ')/r)²) / min(ρ'², (ρ/r)²)²`` (docs/maths.md §9: the
     scanned paper prints ``ρ'²`` for ``ρ''²`` and omits the square of the minimum).
 
     Parameters

@@ -4,7 +4,7 @@ A :class:`RemapGrid` holds read-only float32 ``map_x``/``map_y`` arrays in the
 layout ``cv2.remap`` takes, plus a mask of output samples that show nothing.
 Grids exist per *plane*: the full-resolution plane and subsampled chroma planes
 (:class:`PlaneLayout`), whose samples sit at the luma positions given by the
-chroma siting (DESIGN.md §2), so colour stays on luma.
+chroma siting (docs/conventions.md §3), so colour stays on luma.
 
 For a constant λ the transformation is radial: the source of an output sample
 is ``c + (p - c) · M(ρ²)``. ``M`` is solved exactly (Newton, see

@@ -1,6 +1,6 @@
 """Equation 1 of Zorin & Barr (1995), its inverse and the per-angle λ field.
 
-All radial quantities follow DESIGN.md §1. On the intermediate plane a point at
+docs/maths.md §1–§5 derives what follows. On the intermediate plane a point at
 angle θ from the optical axis sits at radius ``r = tan θ``; the picture's
 boundary radius is ``R = tan Θ``; the transformed radius ``ρ`` is normalised so
 that ``ρ(R) = 1``. Equation 1, written in angles so that it stays accurate for
@@ -147,7 +147,7 @@ def rho_of_r(r: ArrayLike, lam: ArrayLike, R: float) -> F64:
     """
     r = np.asarray(r, dtype=np.float64)
     lam = np.asarray(lam, dtype=np.float64)
-    # tan(θ/2) = r / (sqrt(r²+1) + 1): no cancellation near r = 0 (DESIGN.md §1).
+    # tan(θ/2) = r / (sqrt(r²+1) + 1): no cancellation near r = 0 (docs/maths.md §2).
     t = r / (np.sqrt(r * r + 1.0) + 1.0)
     T = R / (math.sqrt(R * R + 1.0) + 1.0)
     return lam * r / R + (1.0 - lam) * t / T

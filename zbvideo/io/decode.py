@@ -8,7 +8,7 @@ frames and the packets of the other streams (for stream copy).
 
 Chroma location is not exposed by PyAV 18's frames or streams; it is read with
 ``ffprobe`` (stream metadata only, JSON, one call per file) when that program
-is on ``PATH``, else the DESIGN.md §2 default is assumed (``left`` for 4:2:0
+is on ``PATH``, else the docs/conventions.md §3 default is assumed (``left`` for 4:2:0
 video, ``center`` for JPEG-range ``yuvj`` formats). ``VideoOptions.chroma_location``
 overrides both.
 

@@ -206,7 +206,7 @@ def _log2(small: int, big: int) -> int:
 
 
 def default_chroma_location(fmt: FrameFormat) -> str:
-    """Chroma siting to assume when the stream does not say: DESIGN.md §2.
+    """Chroma siting to assume when the stream does not say (docs/conventions.md §3).
 
     ``center`` for JPEG-range ``yuvj`` formats, ``left`` (MPEG-2) otherwise;
     irrelevant (``left``) for formats without subsampled chroma.
