@@ -1,6 +1,6 @@
 """Equation 1 of Zorin & Barr (1995), its inverse and the per-angle λ field.
 
-All radial quantities follow DESIGN.md §1. On the intermediate plane a point at
+docs/maths.md §1–§5 derives what follows. On the intermediate plane a point at
 angle θ from the optical axis sits at radius ``r = tan θ``; the picture's
 boundary radius is ``R = tan Θ``; the transformed radius ``ρ`` is normalised so
 that ``ρ(R) = 1``. Equation 1, written in angles so that it stays accurate for
@@ -26,7 +26,7 @@ not exist and only λ = 0 is defined; :func:`check_lambda` enforces that.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -147,7 +147,7 @@ def rho_of_r(r: ArrayLike, lam: ArrayLike, R: float) -> F64:
     """
     r = np.asarray(r, dtype=np.float64)
     lam = np.asarray(lam, dtype=np.float64)
-    # tan(θ/2) = r / (sqrt(r²+1) + 1): no cancellation near r = 0 (DESIGN.md §1).
+    # tan(θ/2) = r / (sqrt(r²+1) + 1): no cancellation near r = 0 (docs/maths.md §2).
     t = r / (np.sqrt(r * r + 1.0) + 1.0)
     T = R / (math.sqrt(R * R + 1.0) + 1.0)
     return lam * r / R + (1.0 - lam) * t / T
@@ -408,7 +408,7 @@ class LambdaField:
         return max(self.values)
 
     def _interpolator(self) -> PchipInterpolator:
-        # Imported here: scipy.interpolate costs ~0.5 s of start-up for every command.
+        # Imported here: scipy.interpolate would slow down the start-up of every command.
         from scipy.interpolate import PchipInterpolator
 
         a = np.asarray(self.angles_deg)
@@ -447,11 +447,3 @@ class LambdaField:
             return f"{self.values[0]:g}"
         return ",".join(f"{a:g}:{v:g}" for a, v in zip(self.angles_deg, self.values, strict=True))
 
-
-def as_lambda_field(lam: float | LambdaField | Sequence[tuple[float, float]]) -> LambdaField:
-    """Coerce a number, a field or ``(deg, λ)`` pairs to a :class:`LambdaField`."""
-    if isinstance(lam, LambdaField):
-        return lam
-    if isinstance(lam, int | float):
-        return LambdaField.constant(float(lam))
-    return LambdaField.from_pairs(lam)

@@ -4,7 +4,7 @@ A :class:`RemapGrid` holds read-only float32 ``map_x``/``map_y`` arrays in the
 layout ``cv2.remap`` takes, plus a mask of output samples that show nothing.
 Grids exist per *plane*: the full-resolution plane and subsampled chroma planes
 (:class:`PlaneLayout`), whose samples sit at the luma positions given by the
-chroma siting (DESIGN.md §2), so colour stays on luma.
+chroma siting (docs/conventions.md §3), so colour stays on luma.
 
 For a constant λ the transformation is radial: the source of an output sample
 is ``c + (p - c) · M(ρ²)``. ``M`` is solved exactly (Newton, see
@@ -40,7 +40,7 @@ __all__ = ["TABLE_TOLERANCE_PX", "build_grid", "max_grid_error", "radial_functio
 TABLE_TOLERANCE_PX = 1e-5
 
 #: Pixels per chunk when building a grid (keeps temporaries in cache and memory flat).
-_CHUNK_PIXELS = 1 << 16  # 64k: float64 temporaries of 512 KB stay in L2 (1080p: 48 -> 31 ms)
+_CHUNK_PIXELS = 1 << 16  # 64k: float64 temporaries of 512 KB stay in L2 (docs/bench.md)
 
 
 def radial_function(tf: ViewTransform) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
