@@ -41,6 +41,7 @@ import av
 import cv2
 
 from zbvideo.io.frames import FrameWarper, frame_format
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import correction_from_kwargs
 from zbvideo.warp import Interp
 
@@ -62,8 +63,10 @@ def _remap_ms(clip: Path, interp: Interp, n_frames: int, reps: int) -> float:
         frames = [f for _, f in zip(range(n_frames), c.decode(st), strict=False)]
     f0 = frames[0]
     corr = correction_from_kwargs(hfov=118, lam=0.2, interp=interp.value)
-    warper = FrameWarper(frame_format(f0.format.name), corr.transform(f0.width, f0.height),
-                         corr.interp, "left")
+    tf = corr.transform(f0.width, f0.height)
+    warper = FrameWarper(frame_format(f0.format.name), (f0.width, f0.height),
+                         (tf.width, tf.height), corr.interp, "left")
+    warper.set_grids({k: build_grid(tf, lay) for k, lay in warper.layouts.items()})
     out = warper.warp(f0)
     per_frame = []
     for _ in range(reps):

@@ -19,12 +19,23 @@ from zbvideo.geometry.camera import Camera
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing, ViewTransform
 from zbvideo.io.frames import FrameWarper, default_chroma_location, frame_format, plane_view
-from zbvideo.warp import Interp
+from zbvideo.maps.static import build_grid
+from zbvideo.warp import Interp, Warper
 
 # FFmpeg enum values: primaries 9 = bt2020, trc 16 = smpte2084 (PQ), 18 = arib-std-b67 (HLG),
 # colorspace 9 = bt2020nc, range 1 = tv.
 HLG_TAGS = {"color_primaries": 9, "color_trc": 18, "colorspace": 9, "color_range": 1}
 PQ_TAGS = {"color_primaries": 9, "color_trc": 16, "colorspace": 9, "color_range": 1}
+
+
+def _with_grids(warper: Warper, tf: ViewTransform) -> Warper:
+    """The warper, given the static grids of ``tf`` (a constant λ's)."""
+    warper.set_grids({key: build_grid(tf, lay) for key, lay in warper.layouts.items()})
+    return warper
+
+
+def _sizes(tf: ViewTransform) -> tuple[tuple[int, int], tuple[int, int]]:
+    return (tf.camera.width, tf.camera.height), (tf.width, tf.height)
 
 
 def _zbvideo(*args: str | Path) -> subprocess.CompletedProcess[str]:
@@ -172,8 +183,9 @@ def test_linear_light_keeps_mean_luminance_of_a_fine_pattern(
     cam = Camera.from_hfov(w, h, 100.0)
     tf = ViewTransform(cam, LambdaField.constant(0.0), Framing.CORNERS, (w // 2, h // 2))
     fmt = frame_format("yuv420p10le")
-    sig = FrameWarper(fmt, tf, Interp.LINEAR, "left").warp(frame)
-    lin = LinearFrameWarper(fmt, tf, Interp.LINEAR, "left", tags=tags).warp(frame)
+    sig = _with_grids(FrameWarper(fmt, *_sizes(tf), Interp.LINEAR, "left"), tf).warp(frame)
+    lin = _with_grids(LinearFrameWarper(fmt, *_sizes(tf), Interp.LINEAR, "left", tags=tags),
+                      tf).warp(frame)
     m0 = _mean_light(frame, eotf)
     err_signal = abs(_mean_light(sig, eotf) - m0) / m0
     err_linear = abs(_mean_light(lin, eotf) - m0) / m0
@@ -283,7 +295,8 @@ def test_cubic_in_linear_light_has_no_dark_halos() -> None:
         plane_view(f, p, w, h)[...] = 512
     cam = Camera.from_hfov(w, h, 120.0)
     tf = ViewTransform(cam, LambdaField.constant(0.0), Framing.CORNERS, (67, 45))
-    out = LinearFrameWarper(fmt, tf, Interp.CUBIC, "left", tags=tags).warp(f)
+    out = _with_grids(LinearFrameWarper(fmt, *_sizes(tf), Interp.CUBIC, "left", tags=tags),
+                      tf).warp(f)
     y = plane_view(out, fmt.planes[0], 67, 45).astype(int)
     assert y.min() >= int(codes.min()) - 1 and y.max() <= int(codes.max()) + 1
     assert (y > codes.min() + 100).any()  # the box is still there
@@ -314,7 +327,7 @@ def test_linear_identity_round_trip_for_each_format(pix_fmt: str, tags: ColorTag
         if p.kind == "alpha":
             plane_view(f, p, w, h)[...] = rng.integers(0, 1 << fmt.bits, (h, w))
     tf = ViewTransform(Camera.from_hfov(w, h, 90.0), LambdaField.constant(1.0), Framing.CORNERS)
-    out = LinearFrameWarper(fmt, tf, Interp.CUBIC, loc, tags=tags).warp(f)
+    out = _with_grids(LinearFrameWarper(fmt, *_sizes(tf), Interp.CUBIC, loc, tags=tags), tf).warp(f)
     assert out.format.name == pix_fmt
     for p in fmt.planes:
         a = plane_view(f, p, w, h).astype(np.int64)

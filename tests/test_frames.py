@@ -12,10 +12,13 @@ from hypothesis import strategies as st
 
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import CameraSpec
+from zbvideo.geometry.grid import FULL
 from zbvideo.geometry.projection import LambdaField
-from zbvideo.geometry.transform import Framing
+from zbvideo.geometry.transform import Framing, ViewTransform
 from zbvideo.io.encode import HdrMetadata, choose_pix_fmt, encoder_settings
-from zbvideo.io.frames import FrameWarper, frame_format, plane_view
+from zbvideo.io.frames import FrameFormat, FrameWarper, frame_format, plane_view
+from zbvideo.maps.schedule import GridSchedule
+from zbvideo.maps.static import build_grid
 from zbvideo.settings import Correction
 from zbvideo.warp import Interp
 
@@ -24,6 +27,16 @@ def _transform(w: int, h: int, lam: float, framing: Framing = Framing.CORNERS,
                hfov: float = 100.0):
     return Correction(camera=CameraSpec(hfov=hfov), lam=LambdaField.constant(lam),
                       framing=framing).transform(w, h)
+
+
+def _warper(fmt: FrameFormat, tf: ViewTransform, interp: Interp, chroma_location: str = "left",
+            **kwargs: object) -> FrameWarper:
+    """A FrameWarper given the static grids of ``tf`` (a constant λ's, as the pipeline's
+    grid source makes them)."""
+    w = FrameWarper(fmt, (tf.camera.width, tf.camera.height), (tf.width, tf.height), interp,
+                    chroma_location, **kwargs)
+    w.set_grids({key: build_grid(tf, lay) for key, lay in w.layouts.items()})
+    return w
 
 
 def _random_frame(fmt_name: str, w: int, h: int, seed: int = 0) -> av.VideoFrame:
@@ -93,7 +106,7 @@ def test_identity_transform_is_exact(name: str, interp: Interp, float_maps: bool
     w, h = 38, 26
     src = _random_frame(name, w, h, seed=3)
     fmt = frame_format(name)
-    warper = FrameWarper(fmt, _transform(w, h, 1.0), interp, float_maps=float_maps)
+    warper = _warper(fmt, _transform(w, h, 1.0), interp, float_maps=float_maps)
     if not float_maps:
         assert warper.copied_planes == len(fmt.planes)
     out = warper.warp(src)
@@ -102,8 +115,8 @@ def test_identity_transform_is_exact(name: str, interp: Interp, float_maps: bool
         np.testing.assert_array_equal(a, b)
     for job in warper._jobs:
         sv = plane_view(src, job.spec, w, h)
-        remapped = cv2.remap(np.ascontiguousarray(sv), job.map1, job.map2, warper._flag,
-                             borderMode=cv2.BORDER_REPLICATE)
+        remapped = cv2.remap(np.ascontiguousarray(sv), job.maps.map1, job.maps.map2,
+                             job.maps.flag, borderMode=cv2.BORDER_REPLICATE)
         np.testing.assert_array_equal(remapped.reshape(sv.shape), sv)
 
 
@@ -116,16 +129,35 @@ def test_only_identity_maps_are_copied(lam: float, size: tuple[int, int] | None)
     w, h = 38, 26
     tf = Correction(camera=CameraSpec(hfov=100.0), lam=LambdaField.constant(lam),
                     out_size=size).transform(w, h)
-    warper = FrameWarper(frame_format("yuv420p"), tf, Interp.CUBIC)
+    warper = _warper(frame_format("yuv420p"), tf, Interp.CUBIC)
     assert warper.copied_planes == 0
 
 
 def test_grids_built_once_per_layout() -> None:
+    # The warper takes one grid per distinct plane layout; its grid source (a constant λ)
+    # builds each once.
     tf = _transform(64, 48, 0.3)
-    assert FrameWarper(frame_format("yuv420p"), tf, Interp.LINEAR).grids_built == 2
-    assert FrameWarper(frame_format("yuva420p"), tf, Interp.LINEAR).grids_built == 2
-    assert FrameWarper(frame_format("yuv444p10le"), tf, Interp.LINEAR).grids_built == 1
-    assert FrameWarper(frame_format("rgb24"), tf, Interp.LINEAR).grids_built == 1
+
+    def built(name: str) -> int:
+        layouts = FrameWarper.plane_layouts(frame_format(name))
+        source = GridSchedule(tf.lam, lambda field: tf, list(layouts.values()))
+        for n in range(3):
+            source.grids_at(n / 25)
+        return source.grids_built
+
+    assert built("yuv420p") == 2
+    assert built("yuva420p") == 2
+    assert built("yuv444p10le") == 1
+    assert built("rgb24") == 1
+    assert FrameWarper.plane_layouts(frame_format("rgb24")) == {(1, 1): FULL}
+
+
+def test_a_warper_builds_no_grids() -> None:
+    # Warpers take their grids from a grid source: without any, a frame is refused.
+    fmt = frame_format("yuv420p")
+    warper = FrameWarper(fmt, (64, 48), (64, 48), Interp.LINEAR)
+    with pytest.raises(InvalidArgumentError, match="no grids"):
+        warper.warp(_random_frame("yuv420p", 64, 48))
 
 
 def _ramp_420(w: int, h: int, siting_offsets: tuple[float, float], gx: float, gy: float,
@@ -152,7 +184,7 @@ def _chroma_vs_luma_error(warper_loc: str, true_offsets: tuple[float, float]) ->
     gx, gy = 6.0, 4.0  # code values per luma pixel
     src = _ramp_420(w, h, true_offsets, gx, gy, 200.0)
     tf = _transform(w, h, 0.0, hfov=120.0)
-    out = FrameWarper(frame_format("yuv420p10le"), tf, Interp.LINEAR, warper_loc).warp(src)
+    out = _warper(frame_format("yuv420p10le"), tf, Interp.LINEAR, warper_loc).warp(src)
     fmt = frame_format("yuv420p10le")
     y = plane_view(out, fmt.planes[0], w, h).astype(np.float64)
     cb = plane_view(out, fmt.planes[1], w, h).astype(np.float64)
@@ -187,11 +219,11 @@ def test_fill_values_with_fit_framing() -> None:
     tf = _transform(w, h, 0.0, Framing.FIT, hfov=130.0)
     src = _random_frame("yuva420p", w, h, seed=1)
     plane_view(src, frame_format("yuva420p").planes[3], w, h)[...] = 200  # opaque-ish
-    out = FrameWarper(frame_format("yuva420p"), tf, Interp.LINEAR).warp(src)
+    out = _warper(frame_format("yuva420p"), tf, Interp.LINEAR).warp(src)
     fmt = frame_format("yuva420p")
     y, u, v, a = (plane_view(out, s, w, h) for s in fmt.planes)
     assert y[0, 0] == 16 and u[0, 0] == 128 and v[0, 0] == 128 and a[0, 0] == 0  # TV black
-    full = FrameWarper(frame_format("yuv420p10le"), tf, Interp.LINEAR, full_range=True)
+    full = _warper(frame_format("yuv420p10le"), tf, Interp.LINEAR, full_range=True)
     out10 = full.warp(_random_frame("yuv420p10le", w, h))
     f10 = frame_format("yuv420p10le")
     assert plane_view(out10, f10.planes[0], w, h)[0, 0] == 0
@@ -255,12 +287,12 @@ def test_float_maps_agree_with_fixed_point_maps(name: str) -> None:
         ramp = 10 + 2 * xs + ys  # ≤ 183: no uint8 wrap-around
         v[...] = ramp[..., None] if v.ndim == 3 else ramp
     tf = _transform(w, h, 0.0, hfov=120.0)
-    a = FrameWarper(fmt, tf, Interp.LINEAR).warp(src)
-    b = FrameWarper(fmt, tf, Interp.LINEAR, float_maps=True).warp(src)
+    a = _warper(fmt, tf, Interp.LINEAR).warp(src)
+    b = _warper(fmt, tf, Interp.LINEAR, float_maps=True).warp(src)
     for pa, pb in zip(_planes(a), _planes(b), strict=True):
         assert np.abs(pa.astype(int) - pb.astype(int)).max() <= 1
     # Float maps reproduce the identity exactly too.
-    ident = FrameWarper(fmt, _transform(w, h, 1.0), Interp.CUBIC, float_maps=True).warp(src)
+    ident = _warper(fmt, _transform(w, h, 1.0), Interp.CUBIC, float_maps=True).warp(src)
     for pa, pb in zip(_planes(src), _planes(ident), strict=True):
         np.testing.assert_array_equal(pa, pb)
 
@@ -272,7 +304,7 @@ def test_remap_is_independent_of_the_thread_count() -> None:
 
     w, h = 96, 64
     src = _random_frame("yuv420p10le", w, h, seed=5)
-    warper = FrameWarper(frame_format("yuv420p10le"), _transform(w, h, 0.2), Interp.LANCZOS)
+    warper = _warper(frame_format("yuv420p10le"), _transform(w, h, 0.2), Interp.LANCZOS)
     before = cv2.getNumThreads()
     try:
         outs = []

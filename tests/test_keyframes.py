@@ -391,11 +391,13 @@ def test_warper_takes_prepared_and_fixed_point_grids_like_float_grids() -> None:
     rng = np.random.default_rng(3)
     for plane in src.planes:
         plane.update(rng.integers(0, 256, plane.buffer_size, dtype=np.uint8).tobytes())
-    w = FrameWarper(fmt, tf, Interp.LINEAR)
+    sizes = SIZE, (tf.width, tf.height)
+    w = FrameWarper(fmt, *sizes, Interp.LINEAR)
     grids = {key: build_grid(tf, lay) for key, lay in w.layouts.items()}
+    w.set_grids(grids)
     assert any(g.valid is not None for g in grids.values())  # fit framing: fill masks too
     want = [bytes(p) for p in w.warp(src).planes]
-    other = FrameWarper(fmt, tf, Interp.LINEAR, grids=grids)
+    other = FrameWarper(fmt, *sizes, Interp.LINEAR, grids=grids)
     prepared = w.prepare_grids(grids)
     with pytest.raises(InvalidArgumentError, match="another warper"):
         other.set_grids(prepared)
@@ -403,7 +405,7 @@ def test_warper_takes_prepared_and_fixed_point_grids_like_float_grids() -> None:
     assert [bytes(p) for p in w.warp(src).planes] == want
     other.set_grids({k: to_fixed(g) for k, g in grids.items()})  # ready-made fixed point
     assert [bytes(p) for p in other.warp(src).planes] == want
-    nearest = FrameWarper(fmt, tf, Interp.NEAREST)
+    nearest = FrameWarper(fmt, *sizes, Interp.NEAREST)
     with pytest.raises(InvalidArgumentError, match="interpolating"):
         nearest.set_grids({k: to_fixed(g) for k, g in grids.items()})
 

@@ -63,9 +63,11 @@ from zbvideo.io.frames import FrameWarper, copy_frame_props
 from zbvideo.io.output import atomic_output, check_input, check_output
 from zbvideo.io.streams import add_copy_streams, copy_metadata, timecode_of
 from zbvideo.keyframes import Keyframes
+from zbvideo.maps.base import GridSource
 from zbvideo.maps.schedule import GridSchedule
 from zbvideo.progress import Progress, warn
 from zbvideo.settings import Correction
+from zbvideo.warp import Warper, use_source
 
 __all__ = ["VideoOptions", "correct_video", "correct_video_file"]
 
@@ -387,10 +389,10 @@ class _Job:
         self.color: dict[str, Any] = {"resample_in": "signal"}
         col = opts.color
         ctx = col.context() if (col.linear or col.ocio_config or col.ocio_colorspace) else None
-        self.schedule: GridSchedule | None = None
+        self.schedule: GridSource | None = None  # made by _make_warper, with the warper
         self._pts0: int | None = None
         self._ctx = ctx
-        self.warper: Any = None  # made by _make_warper, while the decoder starts
+        self.warper: Any = None  # the Warper, made by _make_warper while the decoder starts
         self.frames = 0
         self.clocks = {"decode": _StageClock(), "remap": _StageClock(), "encode": _StageClock()}
         self.skipped: list[tuple[int, int | None]] = []
@@ -407,42 +409,33 @@ class _Job:
             self.warnings_note = None
 
     def _make_warper(self) -> None:
-        """Build the grids and the warper; :meth:`run` calls it once the decoder has started,
-        so the grid build overlaps the first frames' decoding."""
+        """Make the warper and its grid source; :meth:`run` calls it once the decoder has
+        started, so the first grids are built while the first frames decode.
+
+        The source serves every grid the warper uses (the warper builds none): the λ
+        keyframe track's, or the correction's own λ held for the clip (one grid set)."""
         source, correction, opts, col = self.source, self.correction, self.opts, self.opts.color
         cc = source.stream.codec_context
-        # λ keyframes: a GridSchedule gives each frame's grids (else one grid set per job).
-        grids = None
-        if opts.keyframes is not None:
-            if col.linear:  # linear light resamples every plane at full resolution
-                from zbvideo.color.resample import LinearFrameWarper
-
-                layouts = dict(LinearFrameWarper.layouts)
-            else:
-                layouts = FrameWarper.plane_layouts(source.fmt, source.chroma_location)
-            self.schedule = GridSchedule.for_correction(
-                correction, opts.keyframes.track(source.rate), source.width, source.height,
-                float(source.pixel_aspect), layouts=list(layouts.values()))
-            grids = dict(zip(layouts, self.schedule.grids_at(Fraction(0))[0], strict=True))
+        sizes = (source.width, source.height), (self.tf.width, self.tf.height)
+        warper: Warper
         if col.linear:  # zbvideo.color: OCIO linear light, same format and tags out
             from zbvideo.color.resample import LinearFrameWarper
             from zbvideo.color.tags import ColorTags
 
-            self.warper = LinearFrameWarper(
-                source.fmt, self.tf, correction.interp, source.chroma_location,
-                tags=ColorTags.from_av(cc), context=self._ctx, colorspace=col.ocio_colorspace,
-                grids=grids)
-            self.color = self.warper.describe()
+            warper = LinearFrameWarper(
+                source.fmt, *sizes, correction.interp, source.chroma_location,
+                tags=ColorTags.from_av(cc), context=self._ctx, colorspace=col.ocio_colorspace)
         else:
-            self.warper = FrameWarper(source.fmt, self.tf, correction.interp,
-                                      source.chroma_location,
-                                      full_range=int(cc.color_range) == 2, grids=grids,
-                                      float_maps=opts.float_maps)
-            if self.schedule is not None:  # fixed-point maps made on the worker thread too
-                warper, keys = self.warper, tuple(self.warper.layouts)
-                self.schedule.prepare = lambda gs: warper.prepare_grids(
-                    dict(zip(keys, gs, strict=True)))
-        for note in getattr(self.warper, "assumptions", ()):  # colour tags the stream lacks
+            warper = FrameWarper(source.fmt, *sizes, correction.interp, source.chroma_location,
+                                 full_range=int(cc.color_range) == 2, float_maps=opts.float_maps)
+        self.color = warper.describe()
+        track = None if opts.keyframes is None else opts.keyframes.track(source.rate)
+        self.schedule = GridSchedule.for_correction(
+            correction, track, source.width, source.height, float(source.pixel_aspect),
+            layouts=list(warper.layouts.values()))
+        use_source(warper, self.schedule)  # grids prepared on the source's worker thread too
+        self.warper = warper
+        for note in warper.assumptions:  # colour tags the stream lacks
             self._warn(note)
 
     # -- reporting ---------------------------------------------------------------
@@ -454,6 +447,7 @@ class _Job:
     def summary(self) -> dict[str, Any]:
         s = self.source
         enc = self.enc
+        grids = {} if self.schedule is None else self.schedule.describe()
         return {
             "input": str(s.path),
             "output": None if self.out_path is None else str(self.out_path),
@@ -463,9 +457,8 @@ class _Job:
             "pts_synthesized": self.pts_synthesized,
             "skipped": [{"frame": i, "pts": p} for i, p in self.skipped],
             "streams": self.streams,
-            "grids_built": (self.warper.grids_built if self.schedule is None
-                            else self.schedule.grids_built),
-            **({} if self.schedule is None else {"keyframes": self.schedule.describe()}),
+            "grids_built": grids.get("grids_built", 0),
+            **({"keyframes": grids} if self.opts.keyframes is not None else {}),
             "codec": None if enc is None else enc.encoder,
             "crf": None if enc is None else enc.crf,
             "preset": None if enc is None else enc.preset,
@@ -595,7 +588,8 @@ class _Job:
                     pass  # already failing; atomic_output removes the temporary file
 
     def _follow_keyframes(self, frame: Any) -> None:
-        """Give the warper the grids of this frame's time, ``(pts - pts0) × time_base``."""
+        """Give the warper the grids of this frame's time, ``(pts - pts0) × time_base``, when
+        its grid source's differ from the last frame's."""
         assert self.schedule is not None
         if frame.pts is None or frame.time_base is None:
             t = Fraction(self.frames) / (self.source.rate or Fraction(25))
@@ -603,10 +597,9 @@ class _Job:
             if self._pts0 is None:
                 self._pts0 = frame.pts
             t = Fraction(frame.pts - self._pts0) * Fraction(frame.time_base)
-        grids, prepared, changed = self.schedule.frame_at(t)
+        _, prepared, changed = self.schedule.frame_at(t)
         if changed:
-            self.warper.set_grids(prepared if prepared is not None
-                                  else dict(zip(self.warper.layouts, grids, strict=True)))
+            self.warper.set_grids(prepared)
 
     def _fix_pts(self, frame: Any) -> None:
         """Give frames without a pts (raw elementary streams) one, from the frame rate."""

@@ -23,7 +23,8 @@ from zbvideo.geometry.camera import Camera
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing, ViewTransform
 from zbvideo.io.frames import FrameWarper, frame_format, plane_view
-from zbvideo.warp import Interp
+from zbvideo.maps.static import build_grid
+from zbvideo.warp import Interp, remap_into
 
 __all__ = ["bench_resample_modes"]
 
@@ -88,14 +89,15 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
     frame = _frame(w, h, pix_fmt, tags)
     fmt = frame_format(pix_fmt)
     tf = ViewTransform(Camera.from_hfov(w, h, hfov), LambdaField.constant(lam), Framing.CORNERS)
-    sig = FrameWarper(fmt, tf, interp, "left")
-    lin = LinearFrameWarper(fmt, tf, interp, "left", tags=tags)
+    sizes = (w, h), (tf.width, tf.height)
+    sig = FrameWarper(fmt, *sizes, interp, "left")
+    lin = LinearFrameWarper(fmt, *sizes, interp, "left", tags=tags)
+    for warper in (sig, lin):  # the warpers take their grids from outside
+        warper.set_grids({k: build_grid(tf, lay) for k, lay in warper.layouts.items()})
     signal_ms = _median_ms(lambda: sig.warp(frame), runs)
     linear_ms = _median_ms(lambda: lin.warp(frame), runs)
 
     # The steps of linear mode, timed one by one on the same data.
-    import cv2
-
     planes = [plane_view(frame, p, w, h) for p in fmt.planes]
     state: dict[str, Any] = {}
 
@@ -108,9 +110,8 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
         state["lin"] = x
 
     def remap() -> None:
-        g = lin._grid
-        state["out"] = cv2.remap(state["lin"], g.map1, g.map2, lin._flag,
-                                 borderMode=cv2.BORDER_REPLICATE)
+        assert lin._grids is not None
+        state["out"] = remap_into(state["lin"], lin._grids.maps)
 
     def from_linear() -> None:
         x = state["out"].copy()

@@ -391,6 +391,8 @@ def _video(src_p: Path, correction: Correction | None, index: int | None,
     """Before/after display pictures of one video frame."""
     from zbvideo.io.decode import open_video
     from zbvideo.io.frames import FrameWarper
+    from zbvideo.maps.schedule import GridSchedule
+    from zbvideo.warp import Warper, use_source
 
     source = open_video(src_p)
     try:
@@ -400,17 +402,24 @@ def _video(src_p: Path, correction: Correction | None, index: int | None,
         tf = None
         original = frame
         if correction is not None:
-            tf = correction.transform(source.width, source.height, float(source.pixel_aspect))
+            pa = float(source.pixel_aspect)
+            tf = correction.transform(source.width, source.height, pa)
+            sizes = (source.width, source.height), (tf.width, tf.height)
             if color.linear:
                 from zbvideo.color.resample import LinearFrameWarper
 
-                warper: Any = LinearFrameWarper(source.fmt, tf, correction.interp,
-                                                source.chroma_location, tags=tags, context=ctx,
-                                                colorspace=color.ocio_colorspace)
+                warper: Warper = LinearFrameWarper(
+                    source.fmt, *sizes, correction.interp, source.chroma_location, tags=tags,
+                    context=ctx, colorspace=color.ocio_colorspace)
                 summary_color = warper.describe()
             else:
-                warper = FrameWarper(source.fmt, tf, correction.interp, source.chroma_location,
-                                     full_range=tags.range == "pc")
+                warper = FrameWarper(source.fmt, *sizes, correction.interp,
+                                     source.chroma_location, full_range=tags.range == "pc")
+            # The grids of the correction's λ, as the video pipeline makes them.
+            grids = GridSchedule.for_correction(correction, None, source.width, source.height,
+                                                pa, layouts=list(warper.layouts.values()))
+            use_source(warper, grids)
+            grids.close()
             frame = warper.warp(frame)
         resolved = tags.resolved(frame.width, frame.height, rgb=source.fmt.is_rgb,
                                  full_range=source.fmt.full_range, warn=False)

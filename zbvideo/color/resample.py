@@ -1,14 +1,15 @@
 """Linear-light resampling of video frames (``--resample-in linear``).
 
 :class:`LinearFrameWarper` is the drop-in counterpart of
-:class:`~zbvideo.io.frames.FrameWarper` (same ``warp(frame) -> frame``,
-``grids_built``): per frame it converts the decoded planes to float R'G'B'
-(:mod:`~zbvideo.color.convert`, chroma upsampled siting-aware), to linear
-light through OCIO, remaps the three channels through the job's
-full-resolution grid, converts back through OCIO and to planes of the
-*source's* pixel format, bit depth and tags (chroma downsampled by the exact
-inverse of the upsampling). Everything that depends on the job (grid,
-processors, chroma matrices) is built once, in the constructor.
+:class:`~zbvideo.io.frames.FrameWarper` (both implement :class:`~zbvideo.warp.Warper`,
+taking their grids from a grid source): per frame it converts the decoded planes
+to float R'G'B' (:mod:`~zbvideo.color.convert`, chroma upsampled siting-aware), to
+linear light through OCIO, remaps the three channels through the job's
+full-resolution grid (the kernel of :mod:`zbvideo.warp`), converts back through
+OCIO and to planes of the *source's* pixel format, bit depth and tags (chroma
+downsampled by the exact inverse of the upsampling). Everything that depends on
+the job's settings (processors, chroma matrices) is made once, in the constructor;
+each grid set once, in :meth:`LinearFrameWarper.prepare_grids`.
 
 Why: interpolating a gamma- or PQ-encoded signal averages code values, not
 light, so fine bright detail (a 1-px specular line, a grating) loses energy
@@ -31,6 +32,7 @@ sharp kernels keep their sharpness without halos. It is applied for
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import cv2
@@ -41,16 +43,21 @@ from zbvideo.color.processors import ColorContext, apply_rgb, color_context
 from zbvideo.color.tags import ColorTags, is_hdr
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid
-from zbvideo.io.frames import FrameFormat, copy_frame_props, plane_view
-from zbvideo.maps.static import build_grid
-from zbvideo.warp import Interp, to_fixed
+from zbvideo.io.frames import FrameFormat, plane_view, warp_frame
+from zbvideo.warp import (
+    FixedGrid,
+    Interp,
+    PlaneMaps,
+    fill_image,
+    fill_invalid,
+    plane_maps,
+    remap_into,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     import av
 
-    from zbvideo.geometry.transform import ViewTransform
-
-__all__ = ["AntiRinging", "LinearFrameWarper", "yuv_spec"]
+__all__ = ["AntiRinging", "LinearFrameWarper", "LinearGrids", "yuv_spec"]
 
 
 class AntiRinging:
@@ -68,8 +75,8 @@ class AntiRinging:
         # Nearest sampling at (x - 0.5, y - 0.5) picks floor(x), floor(y): the top-left
         # of the 2×2 taps of bilinear/cubic interpolation's centre.
         shifted = RemapGrid(np.asarray(grid.map_x - np.float32(0.5)),
-                            np.asarray(grid.map_y - np.float32(0.5)), grid.valid)
-        self._floor = to_fixed(shifted, nearest=True)
+                            np.asarray(grid.map_y - np.float32(0.5)), None)
+        self._floor = plane_maps(shifted, Interp.NEAREST)
 
     def apply(self, src: np.ndarray, out: np.ndarray) -> None:
         """Clamp ``out`` (remapped from ``src``, both float32) in place.
@@ -83,9 +90,8 @@ class AntiRinging:
         """
         lo = cv2.erode(src, self._KERNEL, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
         hi = cv2.dilate(src, self._KERNEL, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
-        g = self._floor
-        lo = cv2.remap(lo, g.map1, g.map2, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-        hi = cv2.remap(hi, g.map1, g.map2, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
+        lo = remap_into(lo, self._floor)
+        hi = remap_into(hi, self._floor)
         np.clip(out, lo.reshape(out.shape), hi.reshape(out.shape), out=out)
 
 
@@ -111,15 +117,35 @@ def yuv_spec(fmt: FrameFormat, tags: ColorTags, chroma_location: str) -> YuvSpec
                    full_range=fmt.full_range or tags.range == "pc", matrix=matrix)
 
 
+@dataclass(frozen=True, eq=False)
+class LinearGrids:
+    """A grid converted for one :class:`LinearFrameWarper` (see
+    :meth:`LinearFrameWarper.prepare_grids`).
+
+    Attributes
+    ----------
+    maps : PlaneMaps
+        The full-resolution grid's maps (fixed point) and fill mask.
+    antiring : AntiRinging or None
+        The clamp of sharp kernels (cubic, Lanczos), else None.
+    warper : LinearFrameWarper
+        The warper whose settings they were made for.
+    """
+
+    maps: PlaneMaps
+    antiring: AntiRinging | None
+    warper: LinearFrameWarper
+
+
 class LinearFrameWarper:
-    """Remaps frames of one pixel format in linear light.
+    """Remaps frames of one pixel format in linear light (a :class:`~zbvideo.warp.Warper`).
 
     Parameters
     ----------
     fmt : FrameFormat
         Pixel format of the input (and output) frames.
-    tf : ViewTransform
-        The transformation, resolved against the input's size.
+    in_size, out_size : tuple of int
+        ``(width, height)`` of the input and output pictures.
     interp : Interp
         Interpolation kernel (applied to linear RGB).
     chroma_location : str
@@ -131,14 +157,13 @@ class LinearFrameWarper:
         OCIO config (default: :func:`~zbvideo.color.processors.color_context`).
     colorspace : str, optional
         The source's OCIO colour space, overriding the tags.
-    grids : mapping, optional
-        The first grids (keyed like :attr:`layouts`), e.g. from a keyframe
-        schedule; default: built from ``tf``.
+    grids : mapping or LinearGrids, optional
+        The first grids (keyed like :attr:`layouts`, as :meth:`set_grids` takes them),
+        from the job's grid source; default: none yet (call :meth:`set_grids` before the
+        first frame).
 
     Attributes
     ----------
-    grids_built : int
-        Remap grids built (1: only the full-resolution grid is needed).
     source_space, working_space : str
         The OCIO colour spaces converted between.
     tags : ColorTags
@@ -152,14 +177,14 @@ class LinearFrameWarper:
 
     layouts: dict[tuple[int, int], PlaneLayout] = {(1, 1): FULL}  # noqa: RUF012 - read-only
 
-    def __init__(self, fmt: FrameFormat, tf: ViewTransform, interp: Interp,
-                 chroma_location: str = "left", tags: ColorTags | None = None,
+    def __init__(self, fmt: FrameFormat, in_size: tuple[int, int], out_size: tuple[int, int],
+                 interp: Interp, chroma_location: str = "left", tags: ColorTags | None = None,
                  context: ColorContext | None = None, colorspace: str | None = None,
-                 grids: Mapping[tuple[int, int], RemapGrid] | None = None) -> None:
+                 grids: Mapping[tuple[int, int], RemapGrid] | LinearGrids | None = None) -> None:
         self.fmt = fmt
         self.interp = interp
-        self.in_width, self.in_height = tf.camera.width, tf.camera.height
-        self.out_width, self.out_height = tf.width, tf.height
+        self.in_width, self.in_height = (int(v) for v in in_size)
+        self.out_width, self.out_height = (int(v) for v in out_size)
         self.assumptions: list[str] = []
         self.tags = (tags or ColorTags()).resolved(self.in_width, self.in_height,
                                                    rgb=fmt.is_rgb, full_range=fmt.full_range,
@@ -172,8 +197,6 @@ class LinearFrameWarper:
         exact = fmt.bits > 12  # OCIO's fast LUT paths are ≈2e-5 accurate: enough to 12 bits
         self._to_lin = self.context.processor(self.source_space, self.working_space, exact)
         self._from_lin = self.context.processor(self.working_space, self.source_space, exact)
-        self.set_grids(grids if grids is not None else {(1, 1): build_grid(tf)})
-        self.grids_built = 1
         sub = self.spec.has_chroma and (fmt.sub_x > 1 or fmt.sub_y > 1)
         self._chroma_in = (ChromaResampler(self.in_width, self.in_height, fmt.sub_x, fmt.sub_y,
                                            chroma_location) if sub else None)
@@ -181,15 +204,39 @@ class LinearFrameWarper:
                                             fmt.sub_y, chroma_location) if sub else None)
         self._colour = [p for p in fmt.planes if p.kind != "alpha"]
         self._alpha = [p for p in fmt.planes if p.kind == "alpha"]
-        self._flag = interp.cv2_flag
+        ow, oh = self.out_width, self.out_height
+        self._rgb_fill = fill_image((oh, ow, 3), np.float32, 0.0)  # linear black
+        self._alpha_fill = {p.index: fill_image((oh, ow), p.dtype, 0) for p in self._alpha}
+        self._grids: LinearGrids | None = None
+        if grids is not None:
+            self.set_grids(grids)
 
-    def set_grids(self, grids: Mapping[tuple[int, int], RemapGrid]) -> None:
-        """Use this full-resolution grid (key ``(1, 1)``) for the following frames."""
+    def prepare_grids(self, grids: Mapping[tuple[int, int], RemapGrid | FixedGrid]
+                      ) -> LinearGrids:
+        """The full-resolution grid (key ``(1, 1)``) as fixed-point maps, with its
+        anti-ringing clamp, ready for :meth:`set_grids`.
+
+        Reads only the warper's fixed settings (another thread may call it).
+        """
         grid = grids[(1, 1)]
-        self._grid = to_fixed(grid, nearest=self.interp is Interp.NEAREST)
-        self._invalid = None if grid.valid is None else ~grid.valid
-        self._antiring = (AntiRinging(grid) if self.interp in (Interp.CUBIC, Interp.LANCZOS)
-                          else None)
+        antiring = None
+        if self.interp in (Interp.CUBIC, Interp.LANCZOS):
+            if not isinstance(grid, RemapGrid):
+                raise InvalidArgumentError("linear-light resampling with a sharp kernel "
+                                           "needs the float32 grid (its anti-ringing clamp)")
+            antiring = AntiRinging(grid)
+        return LinearGrids(plane_maps(grid, self.interp), antiring, self)
+
+    def set_grids(self, grids: Mapping[tuple[int, int], RemapGrid | FixedGrid] | LinearGrids
+                  ) -> None:
+        """Use this full-resolution grid (key ``(1, 1)``, or from :meth:`prepare_grids` of
+        this warper) for the following frames."""
+        if isinstance(grids, LinearGrids):
+            if grids.warper is not self:
+                raise InvalidArgumentError("these grids were prepared by another warper")
+            self._grids = grids
+            return
+        self._grids = self.prepare_grids(grids)
 
     def describe(self) -> dict[str, Any]:
         """JSON-friendly summary of the colour handling."""
@@ -199,41 +246,28 @@ class LinearFrameWarper:
 
     def warp_into(self, src: av.VideoFrame, dst: av.VideoFrame) -> None:
         """Remap ``src`` into the planes of ``dst`` (same format, output size)."""
+        g = self._grids
+        if g is None:
+            raise InvalidArgumentError("LinearFrameWarper has no grids: give it the first "
+                                       "grids of its grid source (set_grids) before the "
+                                       "first frame")
         w, h, ow, oh = self.in_width, self.in_height, self.out_width, self.out_height
         planes = [plane_view(src, p, w, h) for p in self._colour]
         rgb = planes_to_rgb(planes, self.spec, self._chroma_in)
         apply_rgb(self._to_lin, rgb)
-        g = self._grid
-        out = cv2.remap(rgb, g.map1, g.map2, self._flag, borderMode=cv2.BORDER_REPLICATE)
+        out = remap_into(rgb, g.maps)  # filled after the clamp, which would move the fill
         out = np.ascontiguousarray(out.reshape(oh, ow, 3), dtype=np.float32)
-        if self._antiring is not None:
-            self._antiring.apply(rgb, out)
-        if self._invalid is not None:
-            out[self._invalid] = 0.0  # linear black
+        if g.antiring is not None:
+            g.antiring.apply(rgb, out)
+        fill_invalid(out, g.maps, self._rgb_fill)
         apply_rgb(self._from_lin, out)
         dst_planes = [plane_view(dst, p, ow, oh) for p in self._colour]
         rgb_to_planes(out, self.spec, self._chroma_out, out=dst_planes)
         for p in self._alpha:
-            sv = plane_view(src, p, w, h)
-            dv = plane_view(dst, p, ow, oh)
-            res = cv2.remap(sv, g.map1, g.map2, self._flag, dst=dv,
-                            borderMode=cv2.BORDER_REPLICATE)
-            if res is not dv and not np.shares_memory(res, dv):  # pragma: no cover
-                np.copyto(dv, res.reshape(dv.shape))
-            if self._invalid is not None:
-                dv[self._invalid] = 0
+            remap_into(plane_view(src, p, w, h), g.maps, plane_view(dst, p, ow, oh),
+                       self._alpha_fill[p.index])
 
-    def warp(self, src: av.VideoFrame) -> av.VideoFrame:
-        """Remap one frame into a new frame (pts, time base and colour tags copied)."""
-        import av
-
-        if src.format.name != self.fmt.name or (src.width, src.height) != (
-                self.in_width, self.in_height):
-            raise InvalidArgumentError(
-                f"frame {src.format.name} {src.width}x{src.height} does not match the job's "
-                f"{self.fmt.name} {self.in_width}x{self.in_height} (mid-stream format changes "
-                "are not supported)")
-        dst = av.VideoFrame(self.out_width, self.out_height, self.fmt.name)
-        self.warp_into(src, dst)
-        copy_frame_props(src, dst)
-        return dst
+    def warp(self, src: av.VideoFrame, dst: av.VideoFrame | None = None) -> av.VideoFrame:
+        """Remap one frame into a new frame (or ``dst``), pts, time base and colour tags
+        copied."""
+        return warp_frame(self, self.fmt, src, dst)

@@ -5,13 +5,13 @@ maybe alpha; or the three planes of planar RGB; or one interleaved RGB(A)
 plane). :class:`FrameFormat` describes, for one pixel format, each plane's
 subsampling, sample dtype, channel count and fill value (what a sample that
 shows nothing gets: black luma, neutral chroma ``1 << (bits-1)``, alpha 0).
-:class:`FrameWarper` builds the remap grids of a job once (one per distinct
-plane layout: the full-resolution grid and a siting-aware chroma grid),
-converts them once to OpenCV fixed-point maps (or keeps the float32 maps, see
-``float_maps``), and then resamples every frame
-plane by plane, in its own bit depth, straight from numpy views of the
-decoded frame's planes (line strides kept, no copy) into the planes of a new
-output frame. Nothing ever passes through 8-bit RGB.
+:class:`FrameWarper` takes the remap grids of a job from its grid source (one
+per distinct plane layout: the full-resolution grid and a siting-aware chroma
+grid), converts each set once to OpenCV fixed-point maps (or keeps the float32
+maps, see ``float_maps``), and then resamples every frame plane by plane with
+the kernel of :mod:`zbvideo.warp`, in its own bit depth, straight from numpy
+views of the decoded frame's planes (line strides kept, no copy) into the
+planes of a new output frame. Nothing ever passes through 8-bit RGB.
 
 Supported pixel formats (:data:`SUPPORTED_FORMATS`): planar YUV 4:2:0, 4:2:2,
 4:4:0, 4:4:4 at 8, 9, 10, 12, 14, 16 bits (little-endian), full-range
@@ -24,21 +24,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.grid import PlaneLayout, RemapGrid
-from zbvideo.maps.static import build_grid
-from zbvideo.warp import FixedGrid, Interp, to_fixed
+from zbvideo.warp import FixedGrid, Interp, PlaneMaps, Warper, fill_image, plane_maps, remap_into
 
 if TYPE_CHECKING:  # pragma: no cover
     import av
-
-    from zbvideo.geometry.transform import ViewTransform
 
 __all__ = [
     "SUPPORTED_FORMATS",
@@ -46,9 +42,11 @@ __all__ = [
     "FrameWarper",
     "PlaneSpec",
     "PreparedGrids",
+    "copy_frame_props",
     "default_chroma_location",
     "frame_format",
     "plane_view",
+    "warp_frame",
 ]
 
 _PACKED: dict[str, tuple[int, int, int | None]] = {
@@ -246,50 +244,8 @@ def plane_view(frame: av.VideoFrame, spec: PlaneSpec, width: int, height: int) -
 @dataclass(frozen=True, eq=False)
 class _PlaneJob:
     spec: PlaneSpec
-    map1: NDArray  # fixed-point CV_16SC2 positions, or float32 x
-    map2: NDArray | None  # fixed-point fractions (None for nearest), or float32 y
-    invalid: NDArray[np.bool_] | None  # (h, w) or (h, w, C) mask of samples to fill
-    fill: NDArray | None  # fill value broadcastable to the plane
-    copy: bool = False  # the maps are the identity: the plane is copied, not remapped
-
-
-def _is_identity(map1: NDArray, map2: NDArray | None, src_shape: tuple[int, int]) -> bool:
-    """True when the maps take every output pixel from the same input pixel, exactly.
-
-    Fixed-point maps: positions on the pixel lattice and every fraction 0; float maps:
-    ``map_x == x`` and ``map_y == y`` exactly. Every kernel's weights at a whole pixel
-    are 1 there and 0 elsewhere, so the remap is then a copy of the plane (the tests
-    check that the two are bit-identical for each kernel and sample type).
-
-    Parameters
-    ----------
-    map1 : numpy.ndarray, shape (h, w, 2) int16 or (h, w) float32
-        Fixed-point positions (CV_16SC2), or float32 x.
-    map2 : numpy.ndarray or None, shape (h, w), uint16 or float32
-        Fixed-point fraction indices (None for nearest), or float32 y.
-    src_shape : tuple of int
-        ``(h, w)`` of the input plane.
-    """
-    h, w = map1.shape[:2]
-    if (h, w) != src_shape:
-        return False
-    mid = h // 2  # a cheap first look at one row rejects almost every real grid
-    fixed = map1.dtype == np.int16
-    xs = np.arange(w, dtype=map1.dtype)
-    if fixed:
-        if map2 is not None and (np.any(map2[mid]) or np.any(map2)):
-            return False
-        if not (np.array_equal(map1[mid, :, 0], xs) and np.all(map1[mid, :, 1] == mid)):
-            return False
-        return bool(np.array_equal(map1[..., 0], np.broadcast_to(xs, (h, w)))
-                    and np.array_equal(map1[..., 1], np.broadcast_to(
-                        np.arange(h, dtype=np.int16)[:, None], (h, w))))
-    assert map2 is not None
-    if not (np.array_equal(map1[mid], xs) and np.all(map2[mid] == mid)):
-        return False
-    return bool(np.array_equal(map1, np.broadcast_to(xs, (h, w)))
-                and np.array_equal(map2, np.broadcast_to(
-                    np.arange(h, dtype=np.float32)[:, None], (h, w))))
+    maps: PlaneMaps  # the plane's layout's maps
+    fill: NDArray | None  # the whole output plane of its fill value (None: nothing to fill)
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,7 +255,7 @@ class PreparedGrids:
     Parameters
     ----------
     jobs : tuple of _PlaneJob
-        Per output plane: its maps (fixed point or float32) and fill mask.
+        Per output plane: its maps (fixed point or float32) and fill values.
     warper : FrameWarper
         The warper whose settings (format, kernel, range) they were made for.
     """
@@ -309,18 +265,19 @@ class PreparedGrids:
 
 
 class FrameWarper:
-    """Remaps frames of one pixel format through one transformation.
+    """Remaps frames of one pixel format through the grids it is given.
 
-    Grids are built once, at construction: one per distinct plane layout
-    (full resolution, plus the chroma layout for subsampled YUV with its
-    siting), then converted to fixed-point maps.
+    A :class:`~zbvideo.warp.Warper`: it takes one grid per distinct plane layout
+    (:attr:`layouts`: full resolution, plus the chroma layout for subsampled YUV with
+    its siting) from a :class:`~zbvideo.maps.base.GridSource`, and converts each set
+    once to OpenCV fixed-point maps (or keeps the float32 maps, see ``float_maps``).
 
     Parameters
     ----------
     fmt : FrameFormat
         Pixel format of the input frames (and of the output frames).
-    tf : ViewTransform
-        The transformation, resolved against the input's size.
+    in_size, out_size : tuple of int
+        ``(width, height)`` of the input and output pictures (full-resolution pixels).
     interp : Interp
         Interpolation kernel.
     chroma_location : str
@@ -329,44 +286,42 @@ class FrameWarper:
     full_range : bool
         The YUV samples use the full (JPEG) range: black luma is 0; else
         (limited/TV range) black luma is ``16 << (bits - 8)``. RGB black is 0.
+    grids : mapping or PreparedGrids, optional
+        The first grids, keyed like :attr:`layouts` (as :meth:`set_grids` takes them);
+        default: none yet (call :meth:`set_grids` before the first frame).
     float_maps : bool
-        Sample through the float32 maps instead of fixed-point ones. With
-        OpenCV 5.1 this is faster (4K bilinear, one thread: 8-bit 34 vs 39 ms,
-        16-bit 34 vs 65 ms) and exact to float precision rather than 1/32 px,
-        but the float SIMD path may round differently on other CPUs, so the
-        default (fixed point, integer arithmetic for 8-bit) is the one whose
-        frame checksums can be pinned.
+        Sample through the float32 maps instead of fixed-point ones: faster with
+        OpenCV 5.1 and exact to float precision rather than 1/32 px, but the float
+        SIMD path may round differently on other CPUs, so the default (fixed point,
+        integer arithmetic for 8-bit) is the one whose frame checksums can be pinned.
 
     Attributes
     ----------
-    grids_built : int
-        Number of remap grids built (1 without subsampled chroma, else 2; 0 when
-        the caller gave the grids).
-    out_width, out_height : int
-        Output picture size.
+    layouts : dict
+        The distinct plane layouts of the format, keyed by ``(sub_x, sub_y)``, luma first.
+    in_width, in_height, out_width, out_height : int
+        Input and output picture sizes.
+    assumptions : list of str
+        Always empty (signal-domain resampling assumes nothing about the colour tags).
     """
 
-    def __init__(self, fmt: FrameFormat, tf: ViewTransform, interp: Interp,
-                 chroma_location: str = "left", full_range: bool = False,
-                 grids: Mapping[tuple[int, int], RemapGrid] | None = None,
-                 float_maps: bool = False) -> None:
+    def __init__(self, fmt: FrameFormat, in_size: tuple[int, int], out_size: tuple[int, int],
+                 interp: Interp, chroma_location: str = "left", full_range: bool = False,
+                 grids: Mapping[tuple[int, int], RemapGrid | FixedGrid] | PreparedGrids
+                 | None = None, float_maps: bool = False) -> None:
         self.fmt = fmt
         self.float_maps = float_maps
         self.interp = interp
-        self.in_width = tf.camera.width
-        self.in_height = tf.camera.height
-        self.out_width = tf.width
-        self.out_height = tf.height
+        self.in_width, self.in_height = (int(v) for v in in_size)
+        self.out_width, self.out_height = (int(v) for v in out_size)
         self.chroma_location = chroma_location
         self.full_range = full_range
         self.layouts = self.plane_layouts(fmt, chroma_location)
-        if grids is None:
-            grids = {key: build_grid(tf, lay) for key, lay in self.layouts.items()}
-            self.grids_built = len(grids)
-        else:
-            self.grids_built = 0  # built by the caller (e.g. a keyframe GridSchedule)
-        self._flag = interp.cv2_flag
-        self.set_grids(grids)
+        self.assumptions: list[str] = []
+        self._fills: dict[int, NDArray] = {}  # plane index -> its fill image (made on demand)
+        self._jobs: tuple[_PlaneJob, ...] | None = None
+        if grids is not None:
+            self.set_grids(grids)
 
     @staticmethod
     def plane_layouts(fmt: FrameFormat, chroma_location: str = "left"
@@ -380,14 +335,35 @@ class FrameWarper:
                                 else PlaneLayout.chroma(spec.sub_x, spec.sub_y, chroma_location))
         return layouts
 
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly summary of the colour handling: resampled as coded."""
+        return {"resample_in": "signal"}
+
+    def _fill(self, spec: PlaneSpec) -> NDArray:
+        """The output plane ``spec`` full of its fill value (limited-range luma black is
+        ``16 << (bits - 8)``); made once per plane."""
+        img = self._fills.get(spec.index)
+        if img is None:
+            fmt = self.fmt
+            vals = spec.fill
+            if spec.kind == "luma" and not (self.full_range or fmt.full_range):
+                vals = (float(16 << (fmt.bits - 8)),)
+            w, h = PlaneLayout(spec.sub_x, spec.sub_y).plane_size(self.out_width,
+                                                                  self.out_height)
+            shape = (h, w) if spec.channels == 1 else (h, w, spec.channels)
+            img = fill_image(shape, spec.dtype, vals if spec.channels > 1 else vals[0])
+            self._fills[spec.index] = img  # same value whichever thread makes it first
+        return img
+
     def prepare_grids(self, grids: Mapping[tuple[int, int], RemapGrid | FixedGrid]
                       ) -> PreparedGrids:
         """The per-plane remap state of a grid set, ready for :meth:`set_grids`.
 
         Converts float32 grids to fixed-point maps (unless ``float_maps``; ready-made
-        :class:`~zbvideo.warp.FixedGrid` maps are used as they are) and makes the fill
-        masks. Reads only the warper's fixed settings, so another thread may prepare the
-        next frame's grids while this one warps (the λ keyframe schedule does).
+        :class:`~zbvideo.warp.FixedGrid` maps are used as they are), finds identity
+        maps (planes then copied) and the planes to fill. Reads only the warper's fixed
+        settings, so another thread may prepare the next frame's grids while this one
+        warps (a grid source's worker does).
 
         Parameters
         ----------
@@ -399,45 +375,21 @@ class FrameWarper:
         InvalidArgumentError
             If a FixedGrid was made for another kind of sampling (nearest or not).
         """
-        fmt, full_range = self.fmt, self.full_range
-        nearest = self.interp is Interp.NEAREST
-        maps: dict[tuple[int, int], tuple[NDArray, NDArray | None, NDArray | None]] = {}
-        for key in self.layouts:
-            g = grids[key]
-            if isinstance(g, FixedGrid):
-                if g.nearest != nearest:
-                    raise InvalidArgumentError(
-                        f"fixed-point maps built for {'nearest' if g.nearest else 'interpolating'}"
-                        f" sampling cannot serve {self.interp.value!r}")
-                maps[key] = (g.map1, g.map2, g.valid)
-            elif self.float_maps:
-                maps[key] = (g.map_x, g.map_y, g.valid)
-            else:
-                fg: FixedGrid = to_fixed(g, nearest=nearest)
-                maps[key] = (fg.map1, fg.map2, fg.valid)
-        jobs: list[_PlaneJob] = []
-        for spec in fmt.planes:
-            m1, m2, valid = maps[(spec.sub_x, spec.sub_y)]
-            invalid = fill = None
-            if valid is not None:
-                invalid = ~valid
-                vals = spec.fill
-                if spec.kind == "luma" and not (full_range or fmt.full_range):
-                    vals = (float(16 << (fmt.bits - 8)),)
-                fill = np.asarray(vals, dtype=spec.dtype)
-                if spec.channels == 1:
-                    fill = fill.reshape(())
-                else:
-                    invalid = np.repeat(invalid[:, :, None], spec.channels, axis=2)
-            src_shape = (-(-self.in_height // spec.sub_y), -(-self.in_width // spec.sub_x))
-            copy = invalid is None and _is_identity(m1, m2, src_shape)
-            jobs.append(_PlaneJob(spec, m1, m2, invalid, fill, copy))
+        maps: dict[tuple[int, int], PlaneMaps] = {}
+        for key, layout in self.layouts.items():
+            w, h = layout.plane_size(self.in_width, self.in_height)
+            maps[key] = plane_maps(grids[key], self.interp, float_maps=self.float_maps,
+                                   identity_for=(h, w))
+        jobs = []
+        for spec in self.fmt.planes:
+            m = maps[(spec.sub_x, spec.sub_y)]
+            jobs.append(_PlaneJob(spec, m, None if m.invalid is None else self._fill(spec)))
         return PreparedGrids(tuple(jobs), self)
 
     @property
     def copied_planes(self) -> int:
         """Planes the current grids copy instead of remapping (identity maps)."""
-        return sum(job.copy for job in self._jobs)
+        return sum(job.maps.identity for job in self._jobs or ())
 
     def set_grids(self, grids: Mapping[tuple[int, int], RemapGrid | FixedGrid] | PreparedGrids
                   ) -> None:
@@ -464,19 +416,13 @@ class FrameWarper:
         dst : av.VideoFrame
             Writable frame of the same format at the output size.
         """
+        if self._jobs is None:
+            raise InvalidArgumentError("FrameWarper has no grids: give it the first grids of "
+                                       "its grid source (set_grids) before the first frame")
         for job in self._jobs:
             spec = job.spec
-            sv = plane_view(src, spec, self.in_width, self.in_height)
-            dv = plane_view(dst, spec, self.out_width, self.out_height)
-            if job.copy:  # identity maps (e.g. λ = 1 with corner framing): same samples
-                np.copyto(dv, sv)
-                continue
-            out = cv2.remap(sv, job.map1, job.map2, self._flag, dst=dv,
-                            borderMode=cv2.BORDER_REPLICATE)
-            if out is not dv and not np.shares_memory(out, dv):  # pragma: no cover
-                np.copyto(dv, out.reshape(dv.shape))
-            if job.invalid is not None:
-                np.copyto(dv, job.fill, where=job.invalid)
+            remap_into(plane_view(src, spec, self.in_width, self.in_height), job.maps,
+                       plane_view(dst, spec, self.out_width, self.out_height), job.fill)
 
     def warp(self, src: av.VideoFrame, dst: av.VideoFrame | None = None) -> av.VideoFrame:
         """Remap one frame into a new frame (pts, time base and colour tags copied).
@@ -494,20 +440,33 @@ class FrameWarper:
         av.VideoFrame
             New frame of the same pixel format at the output size.
         """
-        import av
+        return warp_frame(self, self.fmt, src, dst)
 
-        if src.format.name != self.fmt.name or (src.width, src.height) != (
-                self.in_width, self.in_height):
-            raise InvalidArgumentError(
-                f"frame {src.format.name} {src.width}x{src.height} does not match the job's "
-                f"{self.fmt.name} {self.in_width}x{self.in_height} (mid-stream format changes "
-                "are not supported)"
-            )
-        if dst is None:
-            dst = av.VideoFrame(self.out_width, self.out_height, self.fmt.name)
-        self.warp_into(src, dst)
-        copy_frame_props(src, dst)
-        return dst
+
+def warp_frame(warper: Warper, fmt: FrameFormat, src: av.VideoFrame,
+               dst: av.VideoFrame | None = None) -> av.VideoFrame:
+    """Check a frame against a warper, remap it (:meth:`~zbvideo.warp.Warper.warp_into`)
+    into ``dst`` or a new frame, and copy its timing and colour tags.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If the frame's pixel format or size is not the warper's (mid-stream changes).
+    """
+    import av
+
+    if src.format.name != fmt.name or (src.width, src.height) != (
+            warper.in_width, warper.in_height):
+        raise InvalidArgumentError(
+            f"frame {src.format.name} {src.width}x{src.height} does not match the job's "
+            f"{fmt.name} {warper.in_width}x{warper.in_height} (mid-stream format changes "
+            "are not supported)"
+        )
+    if dst is None:
+        dst = av.VideoFrame(warper.out_width, warper.out_height, fmt.name)
+    warper.warp_into(src, dst)
+    copy_frame_props(src, dst)
+    return dst
 
 
 def copy_frame_props(src: av.VideoFrame, dst: av.VideoFrame) -> None:
