@@ -11,15 +11,13 @@ import numpy as np
 import pytest
 
 from zbvideo.color.images import (
-    ExrInfo,
     chromaticities_for,
     exr_colorspace,
     icc_description,
-    read_exr,
     srgb_icc_profile,
-    write_exr,
 )
 from zbvideo.errors import InputFileError
+from zbvideo.io.exr import ExrInfo, read_exr, write_exr
 
 OpenEXR = pytest.importorskip("OpenEXR", reason="OpenEXR pictures need the OpenEXR package")
 

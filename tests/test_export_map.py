@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from zbvideo.color.images import write_exr_channels
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.io.calibration import load_calibration
+from zbvideo.io.exr import write_exr_channels
 from zbvideo.io.maps import ffmpeg_remap_paths, stmap_array
 from zbvideo.maps.static import build_grid
 from zbvideo.settings import Correction

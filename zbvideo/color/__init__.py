@@ -11,7 +11,7 @@ resample    :class:`LinearFrameWarper` for ``--resample-in linear`` (video), ant
 stills      linear-light resampling of still pictures
 display     OCIO display/view transforms to 8-bit sRGB (previews, stills from HDR)
 preview     one corrected frame of a video as an sRGB picture (``zbvideo preview``)
-images      OpenEXR pictures (chromaticities kept) and ICC helpers for stills
+images      the colour space of an EXR's chromaticities, ICC helpers for stills
 bench       per-frame cost of linear against signal mode (``zbvideo bench``)
 
 Importing this package does not import OpenColorIO; the submodules that need it

@@ -11,7 +11,7 @@ with ``(x, y)`` the source pixel (pixel-centre convention, y down) and
 shows something and 0 where it shows nothing (there red = green = -1, outside
 the source). The file is a single-part scanline EXR with FLOAT channels A, B,
 G, R and ZIP compression, written by the package's one EXR writer
-(:func:`zbvideo.color.images.write_exr_channels`, the OpenEXR library).
+(:func:`zbvideo.io.exr.write_exr_channels`, the OpenEXR library).
 
 ffmpeg ``remap``: two 16-bit binary PGM pictures (``P5``, maxval 65535) of
 the output size holding the integer source column and row of each output
@@ -74,7 +74,7 @@ def stmap_array(grid: RemapGrid, src_size: tuple[int, int]) -> NDArray[np.float3
 
 def write_stmap(path: str | os.PathLike[str], grid: RemapGrid, src_size: tuple[int, int]) -> Path:
     """Write a grid's STMap to ``path`` atomically (see the module docstring)."""
-    from zbvideo.color.images import write_exr_channels
+    from zbvideo.io.exr import write_exr_channels
 
     target = Path(path)
     rgba = stmap_array(grid, src_size)

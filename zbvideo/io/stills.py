@@ -119,7 +119,7 @@ class ImageInfo:
         orientation set to 1, carried to outputs that can hold it.
     icc_profile : bytes or None
         The embedded ICC colour profile.
-    exr : zbvideo.color.images.ExrInfo or None
+    exr : zbvideo.io.exr.ExrInfo or None
         An EXR's sample type, chromaticities and attributes (EXR inputs only).
     """
 
@@ -420,8 +420,8 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
         raise InputFileError(
             f"{p}: not a picture zbvideo reads (JPEG, PNG, TIFF, WebP or BMP, by content)"
         )
-    if fmt == "exr":  # OpenEXR through zbvideo.color.images (OpenCV's wheels lack it)
-        from zbvideo.color.images import read_exr
+    if fmt == "exr":  # OpenEXR through zbvideo.io.exr (OpenCV's wheels lack it)
+        from zbvideo.io.exr import read_exr
 
         img, exr = read_exr(p)
         return img, ImageInfo("exr", int(img.shape[1]), int(img.shape[0]), _channels(img),
@@ -615,7 +615,7 @@ def write_image(
         raise OutputFileError(f"{path}: quality {quality} is outside 1–100")
     fmt = check_encodable(path, image.dtype, _channels(image))
     if fmt == "exr":  # sample type, chromaticities and attributes of an EXR input kept
-        from zbvideo.color.images import write_exr
+        from zbvideo.io.exr import write_exr
 
         write_exr(path, image, info.exr if info is not None else None)
         return [k for k, v in (("exif", info and info.exif),
