@@ -88,7 +88,7 @@ def parse_time(text: str, flag: str) -> Fraction:
 
 def _preview(args: argparse.Namespace, correction: Correction) -> int:
     """``--preview``: one frame before/after, then stop (the job is not run)."""
-    from zbvideo.color.preview import preview_frame
+    from zbvideo.preview import preview_frame
 
     if args.keyframes_data is not None:
         raise InvalidArgumentError("--preview shows one λ: give --lambda, --lambda-at or --mu, "

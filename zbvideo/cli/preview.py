@@ -1,6 +1,6 @@
 """``zbvideo preview VIDEO -o OUT.png``: one corrected frame, shown through an OCIO display/view.
 
-A thin command over :func:`zbvideo.color.preview.preview_frame`, the same function as
+A thin command over :func:`zbvideo.preview.preview_frame`, the same function as
 ``zbvideo correct --preview`` (which always writes before | after).
 """
 
@@ -60,7 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Run ``preview``; returns the exit status."""
-    from zbvideo.color.preview import preview_frame
+    from zbvideo.preview import preview_frame
 
     correction = None if args.original else correction_from_args(args)
     if not args.original and getattr(args, "keyframes_data", None) is not None:

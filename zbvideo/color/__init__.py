@@ -10,9 +10,11 @@ convert     Y'CbCr planes (any depth, range, matrix, siting) ↔ float R'G'B'
 resample    :class:`LinearFrameWarper` for ``--resample-in linear`` (video), anti-ringing
 stills      linear-light resampling of still pictures
 display     OCIO display/view transforms to 8-bit sRGB (previews, stills from HDR)
-preview     one corrected frame of a video as an sRGB picture (``zbvideo preview``)
 images      the colour space of an EXR's chromaticities, ICC helpers for stills
 bench       per-frame cost of linear against signal mode (``zbvideo bench``)
+
+The preview of a corrected frame (``zbvideo preview``) is :mod:`zbvideo.preview`, which
+uses this package together with the still and video corrections.
 
 Importing this package does not import OpenColorIO; the submodules that need it
 import it when used.
