@@ -1,4 +1,5 @@
-"""remap_plane: dtypes, channels, fill, fixed-point maps, nearest rounding."""
+"""The remap kernel (remap_plane, plane_maps, remap_into): dtypes, channels, fill, fixed-point
+maps, nearest rounding, identity copies; the Warper protocol."""
 
 from __future__ import annotations
 
@@ -11,7 +12,16 @@ from zbvideo.geometry.grid import RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing, ViewTransform
 from zbvideo.maps.static import build_grid
-from zbvideo.warp import Interp, remap_plane, to_fixed
+from zbvideo.warp import (
+    Interp,
+    Warper,
+    fill_image,
+    plane_maps,
+    remap_into,
+    remap_plane,
+    to_fixed,
+    use_source,
+)
 
 
 def _grid(framing: Framing = Framing.CORNERS, w: int = 64, h: int = 40) -> RemapGrid:
@@ -146,3 +156,57 @@ def test_float_maps_sample_at_their_values_for_16_bit_and_float32_planes() -> No
     assert np.abs(out16[0].astype(np.float64) - 64.0 * xs[0]).max() <= 0.5 + 1e-9
     out32 = remap_plane(ramp.astype(np.float32), grid, Interp.LINEAR)
     assert np.abs(out32[0].astype(np.float64) - 64.0 * xs[0]).max() <= 1e-3
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16, np.float32])
+@pytest.mark.parametrize("interp", list(Interp))
+def test_identity_maps_copy_exactly_what_the_remap_gives(dtype: np.dtype, interp: Interp
+                                                         ) -> None:
+    # λ = 1 with corner framing is the identity: plane_maps finds it (fixed point), and
+    # remap_into then copies, bit-identical to cv2.remap through the same maps.
+    w, h = 38, 26
+    tf = ViewTransform(Camera.from_hfov(w, h, 100.0), LambdaField.constant(1.0),
+                       Framing.CORNERS)
+    img = _image(dtype, (h, w, 3))
+    maps = plane_maps(build_grid(tf), interp, identity_for=(h, w))
+    assert maps.identity
+    remapped = remap_into(img, plane_maps(build_grid(tf), interp))  # no check: remapped
+    copied = remap_into(img, maps)
+    np.testing.assert_array_equal(copied, remapped)
+    np.testing.assert_array_equal(copied, img)
+    assert not plane_maps(build_grid(tf), interp, identity_for=(h + 1, w)).identity
+
+
+def test_remap_into_fills_into_a_strided_destination() -> None:
+    # The kernel writes into views of a frame's planes (rows padded to the line size).
+    g = _grid(Framing.FIT)
+    img = _image(np.uint16, (40, 64))
+    buf = np.zeros((40, 80), np.uint16)
+    dst = buf[:, :64]
+    maps = plane_maps(g, Interp.CUBIC)
+    res = remap_into(img, maps, dst, fill_image((40, 64), np.uint16, 512))
+    assert res is dst
+    np.testing.assert_array_equal(dst, remap_plane(img, to_fixed(g), Interp.CUBIC, fill=512))
+    assert (dst[~g.valid] == 512).all() and not buf[:, 64:].any()
+
+
+def test_both_warpers_are_warpers_and_take_grids_from_a_source() -> None:
+    from zbvideo.color.resample import LinearFrameWarper
+    from zbvideo.color.tags import ColorTags
+    from zbvideo.io.frames import FrameWarper, frame_format
+    from zbvideo.maps.schedule import GridSchedule
+
+    w, h = 64, 40
+    tf = ViewTransform(Camera.from_hfov(w, h, 120.0), LambdaField.constant(0.3),
+                       Framing.CORNERS)
+    fmt = frame_format("yuv420p")
+    sig = FrameWarper(fmt, (w, h), (tf.width, tf.height), Interp.LINEAR)
+    lin = LinearFrameWarper(fmt, (w, h), (tf.width, tf.height), Interp.LINEAR,
+                            tags=ColorTags("bt709", "bt709", "bt709", "tv"))
+    for warper in (sig, lin):
+        assert isinstance(warper, Warper)
+        source = GridSchedule(tf.lam, lambda field: tf, list(warper.layouts.values()))
+        use_source(warper, source)
+        assert source.grids_built == len(warper.layouts) and source.prepare is not None
+    with pytest.raises(InvalidArgumentError, match="layouts"):
+        use_source(lin, GridSchedule(tf.lam, lambda field: tf, list(sig.layouts.values())))
