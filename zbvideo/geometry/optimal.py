@@ -142,7 +142,7 @@ class RadialProfile:
         Returns
         -------
         numpy.ndarray of float64
-            Plane radii in [0, R]; NaN outside [0, 1].
+            Plane radii in [0, R]; NaN outside [0, 1] (1 + a few ulps counts as 1).
         """
         p = np.asarray(rho, np.float64)
         lo = np.zeros(p.shape)
@@ -155,8 +155,13 @@ class RadialProfile:
         r = 0.5 * (lo + hi)
         for _ in range(4):
             r = np.clip(r - (self.rho(r) - p) / self.drho(r), lo, hi)
-        ok = np.isfinite(p) & (p >= 0.0) & (p <= 1.0)
+        # ρ(R) is 1 up to rounding (it can come out one ulp above): that is still R.
+        ok = np.isfinite(p) & (p >= 0.0) & (p <= 1.0 + _RHO_ROUNDING)
         return np.where(ok, r, np.nan)
+
+
+#: How far above 1 a computed ρ(R) may come out from rounding alone (a few ulps).
+_RHO_ROUNDING = 8 * np.finfo(np.float64).eps
 
 
 @dataclass(frozen=True)
