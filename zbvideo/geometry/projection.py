@@ -43,9 +43,11 @@ __all__ = [
     "check_lambda",
     "d2rho_dr2",
     "drho_dr",
+    "dm_dlambda",
     "inverse_r",
     "inverse_t",
     "inverse_theta",
+    "refine_r",
     "rho_of_r",
     "rho_of_theta",
 ]
@@ -311,6 +313,109 @@ def inverse_r(rho: ArrayLike, lam: ArrayLike, R: float) -> F64:
     with np.errstate(divide="ignore", invalid="ignore"):
         r = 2.0 * t / ((1.0 - t) * (1.0 + t))
     return np.where(t < 1.0, r, np.nan)
+
+
+def refine_r(rho: ArrayLike, lam: ArrayLike, R: float, start: ArrayLike,
+             steps: int = 5) -> F64:
+    """Solve Equation 1 for the plane radius by Newton's method from a given start.
+
+    Parameters
+    ----------
+    rho : array_like of float
+        Transformed radii ``ρ ≥ 0``.
+    lam : array_like of float
+        λ in [0, 1], broadcast against ``rho``.
+    R : float
+        Boundary radius ``tan Θ`` (> 0).
+    start : array_like of float
+        A guess of the radius per value (any; NaN or negative starts from 0), shape of
+        the broadcast ``rho`` and ``lam``.
+    steps : int
+        Newton steps taken from the start.
+
+    Returns
+    -------
+    numpy.ndarray of float64
+        ``r`` with ``ρ(r) = λ r/R + (1-λ) t(r)/T = rho`` (``t = tan(θ/2)``,
+        ``T = tan(Θ/2)``), to float64 resolution; where ``steps`` steps from the start do
+        not settle (a poor start, or no root: a ray at or past 90°), the value of
+        :func:`inverse_r` (NaN without a root).
+
+    Notes
+    -----
+    ``ρ(r)`` is increasing and concave for ``r ≥ 0`` (``ρ'' = (1-λ) t''/T ≤ 0``, see
+    :func:`d2rho_dr2`), so a Newton step from anywhere lands at or below the root (the
+    tangent lies above the curve) and from below the iterates increase to it,
+    quadratically: from a start within ~1e-4 relative a few steps reach the float64
+    floor. The step is :func:`rho_of_r` over :func:`drho_dr`, written out to share
+    ``√(1 + r²)``.
+    """
+    T = R / (math.sqrt(R * R + 1.0) + 1.0)
+    rho, lam = np.broadcast_arrays(np.asarray(rho, dtype=np.float64),
+                                   np.asarray(lam, dtype=np.float64))
+    start = np.asarray(start, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        r = np.where(start >= 0.0, start, 0.0)  # NaN compares false: start from 0
+    step = np.zeros_like(r)
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(steps):
+            s = np.sqrt(1.0 + r * r)
+            t = r / (s + 1.0)
+            f = lam * r / R + (1.0 - lam) * t / T - rho
+            fp = lam / R + (1.0 - lam) * (1.0 + t * t) / (2.0 * T * s * s)
+            step = f / fp
+            r = np.maximum(r - step, 0.0)
+        # Quadratic convergence: after a step of δ the error is ~δ²/r, at the float64 floor
+        # once δ ≤ 1e-12 r.
+        settled = np.abs(step) <= 1e-12 * r
+    settled |= (rho == 0.0) & (r == 0.0)
+    if not settled.all():
+        miss = ~settled
+        r[miss] = inverse_r(rho[miss], lam[miss], R)
+    return r
+
+
+def dm_dlambda(m: ArrayLike, q: ArrayLike, lam: float, R: float, dk: float) -> F64:
+    """Exact λ-derivative of a constant-λ radial profile of Equation 1 (no lens).
+
+    The plane radius of an output sample solves ``ρ(r, λ) = k(λ) √q``, with ``q`` the
+    sample's squared normalised offset ``(dx/fx)² + (dy/fy)²`` and ``k`` the framing's
+    zoom over R; its profile is ``M̃ = r / √q``.
+
+    Parameters
+    ----------
+    m : array_like of float
+        The profile ``M̃_λ(q)`` at ``q`` (NaN where nothing is defined).
+    q : array_like of float
+        ``(dx/fx)² + (dy/fy)²`` of the output samples (≥ 0), shape of ``m``.
+    lam : float
+        λ in [0, 1].
+    R : float
+        Boundary radius ``tan Θ`` (> 0).
+    dk : float
+        ``dk/dλ`` of the zoom ``k = zoom / R`` (0 when the framing does not depend on λ).
+
+    Returns
+    -------
+    numpy.ndarray of float64
+        ``∂M̃_λ(q)/∂λ`` at fixed q (NaN where ``m`` is).
+
+    Notes
+    -----
+    With ``F(r, λ) = λ r/R + (1-λ) t(r)/T`` (``t = tan(θ/2) = r τ(r)``,
+    ``τ = 1/(√(1+r²) + 1)``, ``T = t(R)``), differentiating ``F(r, λ) = k √q`` at fixed
+    q gives ``F_r r' + F_λ = k' √q``, so ``M̃' = r'/√q = (k' - F_λ/√q) / F_r`` with
+    ``F_λ = r/R - t/T = r (1/R - τ/T)``, hence ``F_λ/√q = M̃ (1/R - τ/T)``, and ``F_r``
+    is :func:`drho_dr` (written with ``t²``). At q = 0 (r = 0, τ = 1/2) this is the
+    limit, finite.
+    """
+    m = np.asarray(m, dtype=np.float64)
+    r = m * np.sqrt(np.asarray(q, dtype=np.float64))
+    tau = 1.0 / (np.sqrt(1.0 + r * r) + 1.0)
+    t = r * tau
+    T = R / (math.sqrt(R * R + 1.0) + 1.0)
+    f_r = lam / R + (1.0 - lam) * (1.0 + t * t) / (2.0 * T * (1.0 + r * r))
+    return (dk - m * (1.0 / R - tau / T)) / f_r
 
 
 @dataclass(frozen=True)

@@ -29,9 +29,10 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from zbvideo.geometry.grid import EDGE_SLACK_PX, FULL, PlaneLayout, RemapGrid
+from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid
 from zbvideo.geometry.projection import inverse_theta
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.lattice import PlaneLattice, finish_grid, source_bounds
 
 __all__ = ["TABLE_TOLERANCE_PX", "build_grid", "max_grid_error", "radial_function"]
 
@@ -165,19 +166,19 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
     RemapGrid
         float32 maps of shape ``layout.plane_size(tf.width, tf.height)`` (as H, W).
     """
-    W, H = layout.plane_size(tf.width, tf.height)
-    xs = layout.sub_x * np.arange(W, dtype=np.float64) + layout.offset_x
-    ys = layout.sub_y * np.arange(H, dtype=np.float64) + layout.offset_y
+    lat = PlaneLattice(tf, layout)
+    H, W = lat.shape
+    xs, ys = lat.xs, lat.ys
     map_x = np.empty((H, W), dtype=np.float32)
     map_y = np.empty((H, W), dtype=np.float32)
     rows = max(1, _CHUNK_PIXELS // max(W, 1))
     cam = tf.camera
+    # Sources that show something (luma px; NaN fails every comparison).
+    x_lo, x_hi, y_lo, y_hi = source_bounds(cam)
 
     if tf.lam.is_constant and (tf.lens is None or tf.lens.is_radial):
-        p, q = tf.canvas_coords(xs, ys)
         k = tf.zoom / tf.R
-        dx = p - cam.cx
-        dy = q - cam.cy
+        dx, dy = lat.dx, lat.dy
         sx = (k * dx / cam.fx) ** 2
         sy = (k * dy / cam.fy) ** 2
         # ρ > 1 is beyond the input's corner circle (r > R): never visible, so the table
@@ -193,17 +194,14 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
             map_x[r0:r1] = cam.cx + dx[None, :] * m
             map_y[r0:r1] = cam.cy + dy[r0:r1, None] * m
         # NaN (beyond the table: rays at or past 90°) fails every comparison.
-        e = EDGE_SLACK_PX
-        bad = ~((map_x >= -0.5 - e) & (map_x <= cam.width - 0.5 + e)
-                & (map_y >= -0.5 - e) & (map_y <= cam.height - 0.5 + e))
+        bad = ~((map_x >= x_lo) & (map_x <= x_hi) & (map_y >= y_lo) & (map_y <= y_hi))
     elif tf.lam.is_constant and tf.lens is not None:
         # Lens with tangential terms: Equation 1 is still radial, so θ(ρ²) comes from a
         # 1-D table; the lens's forward projection (closed form) is applied per pixel.
         lens = tf.lens
-        p, q = tf.canvas_coords(xs, ys)
         k = tf.zoom / tf.R
-        ex = (p - cam.cx) / cam.fx
-        ey = (q - cam.cy) / cam.fy
+        ex = lat.dx / cam.fx
+        ey = lat.dy / cam.fy
         sx, sy = (k * ex) ** 2, (k * ey) ** 2
         s_max = min(float(sx.max() + sy.max()), 1.0 + 1e-9)  # ρ ≤ 1: θ ≤ Θ, as above
         th = np.linspace(0.0, min(tf.theta_max, lens.theta_limit), 4097)
@@ -221,9 +219,7 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
             u, v = lens.project(theta, c, sn)
             map_x[r0:r1] = u
             map_y[r0:r1] = v
-            e = EDGE_SLACK_PX
-            bad[r0:r1] = ~((u >= -0.5 - e) & (u <= cam.width - 0.5 + e)
-                           & (v >= -0.5 - e) & (v <= cam.height - 0.5 + e))
+            bad[r0:r1] = ~((u >= x_lo) & (u <= x_hi) & (v >= y_lo) & (v <= y_hi))
     else:
         bad = np.zeros((H, W), dtype=bool)
         for r0 in range(0, H, rows):
@@ -233,22 +229,8 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
             map_y[r0:r1] = v
             bad[r0:r1] = np.isnan(u)
 
-    valid: NDArray[np.bool_] | None = None
-    if np.any(bad):
-        map_x[bad] = -1.0
-        map_y[bad] = -1.0
-        valid = ~bad
-        valid.setflags(write=False)
     # The maps address the input plane of the same layout.
-    if layout.sub_x != 1 or layout.offset_x != 0.0:
-        np.subtract(map_x, layout.offset_x, out=map_x, where=~bad)
-        np.divide(map_x, layout.sub_x, out=map_x, where=~bad)
-    if layout.sub_y != 1 or layout.offset_y != 0.0:
-        np.subtract(map_y, layout.offset_y, out=map_y, where=~bad)
-        np.divide(map_y, layout.sub_y, out=map_y, where=~bad)
-    map_x.setflags(write=False)
-    map_y.setflags(write=False)
-    return RemapGrid(map_x, map_y, valid)
+    return finish_grid(map_x, map_y, bad, layout)
 
 
 def max_grid_error(tf: ViewTransform, grid: RemapGrid, layout: PlaneLayout = FULL,
@@ -267,11 +249,9 @@ def max_grid_error(tf: ViewTransform, grid: RemapGrid, layout: PlaneLayout = FUL
     float
         Max over valid samples of ``hypot(Δx, Δy)`` in the plane's pixels.
     """
-    W, H = layout.plane_size(tf.width, tf.height)
-    xs = layout.sub_x * np.arange(W, dtype=np.float64) + layout.offset_x
-    sel = np.arange(0, H, rows or 1)
-    ys = layout.sub_y * sel.astype(np.float64) + layout.offset_y
-    u, v = tf.source_coords(xs, ys)
+    lat = PlaneLattice(tf, layout)
+    sel = np.arange(0, lat.shape[0], rows or 1)
+    u, v = tf.source_coords(lat.xs, lat.ys[sel])
     u = (u - layout.offset_x) / layout.sub_x
     v = (v - layout.offset_y) / layout.sub_y
     ok = np.isfinite(u)

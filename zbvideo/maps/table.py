@@ -36,9 +36,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from zbvideo.geometry.grid import EDGE_SLACK_PX, PlaneLayout, RemapGrid
+from zbvideo.geometry.grid import PlaneLayout, RemapGrid
 from zbvideo.geometry.projection import LambdaField, inverse_theta
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.lattice import PlaneLattice, finish_grid
 
 __all__ = ["ANGLE_SAMPLES", "LAMBDA_BUDGET_PX", "TABLE_BUDGET_PX", "DirectionTable"]
 
@@ -84,35 +85,25 @@ class _Plane:
 
     def __init__(self, tf: ViewTransform, layout: PlaneLayout) -> None:
         cam = tf.camera
-        W, H = layout.plane_size(tf.width, tf.height)
-        xs = layout.sub_x * np.arange(W, dtype=np.float64) + layout.offset_x
-        ys = layout.sub_y * np.arange(H, dtype=np.float64) + layout.offset_y
-        p, q = tf.canvas_coords(xs, ys)
-        ex = (p - cam.cx) / cam.fx
-        ey = (q - cam.cy) / cam.fy
-        self.shape = (H, W)
+        lat = PlaneLattice(tf, layout)
+        self.lattice = lat
+        self.shape = lat.shape
+        ex = lat.dx / cam.fx
+        ey = lat.dy / cam.fy
         self.ex, self.ey = ex, ey  # normalized offsets, for λ at each sample's own angle
         self.hyp = np.hypot(ex[None, :], ey[:, None]).astype(np.float32)  # ρ/k
         self._angle_maps: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
         self._steps: tuple[tuple[float, ...], NDArray[np.uint8], NDArray[np.float32]] | None
         self._steps = None
         # Source = base + d·m in this plane's own pixel coordinates (layout offsets out).
-        self.base_x = (cam.cx - layout.offset_x) / layout.sub_x
-        self.base_y = (cam.cy - layout.offset_y) / layout.sub_y
-        self.dx = (p - cam.cx) / layout.sub_x  # (W,) float64
-        self.dy = (q - cam.cy) / layout.sub_y  # (H,)
+        self.base_x, self.base_y = lat.cx, lat.cy
+        self.dx = lat.dx / layout.sub_x  # (W,) float64
+        self.dy = lat.dy / layout.sub_y  # (H,)
         self.rho_idx: tuple[float, NDArray[np.float32]] | None = None  # (scale, hyp·scale)
-        eps = EDGE_SLACK_PX  # build_grid's (luma pixels)
-        self.lo_x = (-0.5 - eps - layout.offset_x) / layout.sub_x
-        self.hi_x = (cam.width - 0.5 + eps - layout.offset_x) / layout.sub_x
-        self.lo_y = (-0.5 - eps - layout.offset_y) / layout.sub_y
-        self.hi_y = (cam.height - 0.5 + eps - layout.offset_y) / layout.sub_y
+        self.lo_x, self.hi_x, self.lo_y, self.hi_y = lat.bounds
         # Rows mirror about the principal point (a centred one, no vertical crop offset):
         # a field with λ(-φ) = λ(φ) then needs only the top half computed.
-        scale_y = float(np.abs(self.dy).max(initial=0.0)) or 1.0
-        self.mirror_y = bool(
-            np.allclose(self.dy[::-1], -self.dy, rtol=0.0, atol=1e-9 * scale_y)
-            and abs(0.5 * (self.lo_y + self.hi_y) - self.base_y) <= 1e-9 * max(1.0, H))
+        self.mirror_y = lat.mirror_y and lat.centred_y
 
     def phi(self) -> NDArray[np.float64]:
         """Each sample's direction φ in [0, 2π) (radians, 0 right, π/2 up), (H, W)."""
@@ -360,19 +351,8 @@ class DirectionTable:
                 my += np.float32(pl.base_y)
                 cv2.inRange(mx, pl.lo_x, pl.hi_x, dst=ok[r0:r1])
                 cv2.bitwise_and(ok[r0:r1], cv2.inRange(my, pl.lo_y, pl.hi_y), dst=ok[r0:r1])
-            if rows < H:  # sample (H-1-j, i) is (j, i) mirrored: same x, y' = 2·c_y - y
-                n = H - rows
-                map_x[rows:] = map_x[:n][::-1]
-                np.subtract(np.float32(2.0 * pl.base_y), map_y[:n][::-1], out=map_y[rows:])
-                ok[rows:] = ok[:n][::-1]
-            valid = None
-            if cv2.countNonZero(ok) < ok.size:
-                valid = ok != 0
-                bad = ~valid
-                map_x[bad] = -1.0
-                map_y[bad] = -1.0
-                valid.setflags(write=False)
-            map_x.setflags(write=False)
-            map_y.setflags(write=False)
-            out.append(RemapGrid(map_x, map_y, valid))
+            if rows < H:  # the lower rows mirror the upper ones
+                pl.lattice.mirror_lower_rows(map_x, map_y, ok)
+            bad = ok == 0 if cv2.countNonZero(ok) < ok.size else None
+            out.append(finish_grid(map_x, map_y, bad))
         return tuple(out)
