@@ -276,8 +276,9 @@ def test_odd_sized_chroma_sited_past_the_luma_rim_matches_build_grid(
 
     s = GridSchedule(track_of(RAMP), tf_for, (FULL, bottom))
     assert len(s.nodes) >= 2  # waits for the node set-up (done on the worker thread)
-    lat = s._lattices[0]
-    assert (lat.sym_x, lat.sym_y) == ((True, True) if principal is None else (False, False))
+    assert s._blend is not None
+    lat = s._blend.lattices[0].plane
+    assert (lat.mirror_x, lat.mirror_y) == ((True, True) if principal is None else (False, False))
     for n in (7, 24):
         t = Fraction(n, 25)
         grids, _ = s.grids_at(t)
@@ -317,17 +318,19 @@ def test_interpolated_zoom_matches_the_exact_transform(framing: Framing, hfov: f
     # points), or computed exactly; corners framing has k² = 1/R² at every λ, bit for bit.
     tf_for = _transform_for(framing, hfov)
     s = GridSchedule(track_of(RAMP), tf_for, (FULL,), prefetch=False)
+    nodes = s._blend
+    assert nodes is not None
     for lam in np.linspace(0.0, 1.0, 41)[1:-1] + 0.003:
-        i = s._interval(float(lam))
+        i = nodes.interval(float(lam))
         tf = tf_for(LambdaField.constant(float(lam)))
         want = (tf.zoom / tf.R) ** 2
-        got = s._k2_frame(float(lam), i)
+        got = nodes.k2_frame(float(lam), i)
         if framing is Framing.CORNERS:
             assert got == want
         else:
             assert abs(got - want) <= 1e-9 * want
     if framing is not Framing.CORNERS:
-        assert s._k2_const is None  # the zoom does change with λ here
+        assert nodes.k2_const is None  # the zoom does change with λ here
 
 
 def test_prefetching_gives_the_same_grids_as_computing_on_demand() -> None:

@@ -10,10 +10,10 @@ import pytest
 
 from zbvideo.geometry.camera import CameraSpec
 from zbvideo.geometry.grid import FULL
-from zbvideo.geometry.projection import LambdaField, inverse_r, rho_of_r
+from zbvideo.geometry.projection import LambdaField, dm_dlambda, inverse_r, refine_r, rho_of_r
 from zbvideo.geometry.transform import Framing, ViewTransform
 from zbvideo.keyframes import Keyframes
-from zbvideo.maps.schedule import GridSchedule, _eq1_lambda_slope, _eq1_radius
+from zbvideo.maps.schedule import GridSchedule
 from zbvideo.maps.static import radial_function
 from zbvideo.settings import Correction
 
@@ -40,7 +40,7 @@ def test_eq1_lambda_slope_matches_a_finite_difference(lam: float, dk: float) -> 
     k0 = 1.0 / R * 1.07
     q = np.linspace(0.0, 0.95 / k0**2, 801)  # ρ ≤ ~0.97: every ray shows, at every λ
     m = _profile(lam, k0, R, q)
-    got = _eq1_lambda_slope(m, q, lam, R, dk)
+    got = dm_dlambda(m, q, lam, R, dk)
 
     def f(x: float) -> np.ndarray:
         return _profile(x, k0 + dk * (x - lam), R, q)
@@ -73,12 +73,14 @@ def test_node_slopes_match_differences_of_exact_profiles(framing: Framing, hfov:
         return replace(corr, lam=field).transform(*SIZE)
 
     s = GridSchedule(Keyframes.parse(RAMP, "k.toml").track(), tf_for, (FULL,), prefetch=False)
-    assert s._eq1
+    assert s._blend is not None
+    profiles = s._blend.profiles
+    assert profiles.eq1
     n = 2048
-    q = s._grid_q(n, False)
+    q = profiles.grid_q(n, False)
     e = 1e-4
     for lam in (0.1, 0.3, 0.55, 0.9):
-        got = s._on_grid(lam, n, True)
+        got = profiles.on_grid(lam, n, True)
 
         def exact(x: float, q: np.ndarray = q) -> np.ndarray:
             tf = tf_for(LambdaField.constant(x))
@@ -173,11 +175,11 @@ def test_newton_radius_from_a_start_is_the_exact_inverse(lam: float) -> None:
     wobble = 1e-4 * np.sin(np.arange(rho.size))
     for start in (want * (1.0 + wobble), np.zeros_like(rho), 50.0 * want + 3.0,
                   np.full_like(rho, np.nan)):
-        got = _eq1_radius(rho, np.full_like(rho, lam), R, start)
+        got = refine_r(rho, np.full_like(rho, lam), R, start)
         assert np.all(np.isfinite(got))
         assert np.max(np.abs(got - want) / np.maximum(want, 1e-300)) <= 4e-15
         assert got[0] == 0.0
     if lam == 0.0:
         beyond = np.array([1.0 / T, 1.5 / T])
-        got = _eq1_radius(beyond, np.zeros(2), R, np.ones(2))
+        got = refine_r(beyond, np.zeros(2), R, np.ones(2))
         assert np.all(np.isnan(got))

@@ -115,6 +115,8 @@ class PlaneLattice:
 
     Attributes
     ----------
+    camera : Camera
+        The input camera (``tf.camera``).
     layout : PlaneLayout
         As given.
     shape : tuple of int
@@ -143,6 +145,7 @@ class PlaneLattice:
     def __init__(self, tf: ViewTransform, layout: PlaneLayout = FULL) -> None:
         cam = tf.camera
         W, H = layout.plane_size(tf.width, tf.height)
+        self.camera = cam
         self.layout = layout
         self.shape = (H, W)
         self.xs = layout.sub_x * np.arange(W, dtype=np.float64) + layout.offset_x
