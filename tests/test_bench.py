@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from fractions import Fraction
 from pathlib import Path
 
 import cv2
@@ -25,22 +26,36 @@ from zbvideo.bench import (
 from zbvideo.cli.main import main
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import RemapGrid
+from zbvideo.geometry.grid import FULL, RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.keyframes import LambdaTrack
+from zbvideo.maps.schedule import TOLERANCE_PX, GridSchedule
 from zbvideo.maps.static import build_grid
+from zbvideo.maps.table import DirectionTable
 from zbvideo.warp import FixedGrid, Interp
 
 W, H = 48, 27
 HFOV, LAM = 120.0, 0.5
 
 
-def _independent_exact_map() -> tuple[np.ndarray, np.ndarray]:
+def _lambda_at(phi: float, per_direction: bool) -> float:
+    """λ of an output pixel's direction φ (radians, 0 right, π/2 up): LAM, or the table
+    strategy's field, 0.4 at 0° and 0.6 at 180°: between two keys the periodic
+    shape-preserving cubic has zero end slopes, λ = 0.4 + 0.2·(3s² - 2s³), s = |φ|/π."""
+    if not per_direction:
+        return LAM
+    s = abs(phi) / math.pi
+    return 0.4 + 0.2 * (3 * s * s - 2 * s**3)
+
+
+def _independent_exact_map(per_direction: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Exact source of every output pixel, solved per pixel with brentq (no zbvideo code).
 
     Camera: fx = fy = (W/2)/tan(60°), centre ((W-1)/2, (H-1)/2); R = plane radius of the
     corner (pixel edges). Output pixel c (plane units) has ρ = |c|/R; Equation 1,
     λ r/R + (1-λ) tan(atan(r)/2)/tan(atan(R)/2) = ρ, solved for r; source = centre + c·r/|c|·f.
+    λ: :func:`_lambda_at` (corner framing: ρ(R) = 1 whatever λ, so the zoom is fixed).
     """
     f = (W / 2) / math.tan(math.radians(HFOV / 2))
     cx, cy = (W - 1) / 2, (H - 1) / 2
@@ -56,9 +71,10 @@ def _independent_exact_map() -> tuple[np.ndarray, np.ndarray]:
                 u[j, i], v[j, i] = cx, cy
                 continue
             rho = c / R
+            lam = _lambda_at(math.atan2(-y, x), per_direction)
 
-            def eq(r: float, rho: float = rho) -> float:
-                return LAM * r / R + (1 - LAM) * math.tan(math.atan(r) / 2) / T - rho
+            def eq(r: float, rho: float = rho, lam: float = lam) -> float:
+                return lam * r / R + (1 - lam) * math.tan(math.atan(r) / 2) / T - rho
 
             r = brentq(eq, 0.0, 2.0 * R, xtol=1e-15, rtol=1e-15, maxiter=200)
             u[j, i] = cx + x / c * r * f
@@ -98,8 +114,9 @@ def report():  # type: ignore[no-untyped-def]
 
 
 @pytest.fixture(scope="module")
-def exact() -> tuple[np.ndarray, np.ndarray]:
-    return _independent_exact_map()
+def exact() -> dict[Strategy, tuple[np.ndarray, np.ndarray]]:
+    const, table = _independent_exact_map(), _independent_exact_map(per_direction=True)
+    return {Strategy.EXACT: const, Strategy.BLEND: const, Strategy.TABLE: table}
 
 
 def test_every_configuration_reported(report) -> None:  # type: ignore[no-untyped-def]
@@ -115,8 +132,8 @@ def test_every_configuration_reported(report) -> None:  # type: ignore[no-untype
 
 
 def test_map_errors_agree_with_independent_evaluation(report, exact) -> None:  # type: ignore[no-untyped-def]
-    u, v = exact
     for r in report.results:
+        u, v = exact[r.strategy]
         g = report.grids[r.interp, r.precision, r.strategy]
         x, y = _sampled_positions(g, r.interp)
         d = np.hypot(x - u, y - v)
@@ -128,12 +145,12 @@ def test_map_errors_agree_with_independent_evaluation(report, exact) -> None:  #
 
 
 def test_psnr_agrees_with_independent_evaluation(report, exact) -> None:  # type: ignore[no-untyped-def]
-    u, v = exact
     src = render_pattern(W, H)
-    # Reference: the pattern at the exact source; only sources ≥ 4 px inside the input count.
-    ref = 255.0 * pattern(u, v)
-    inside = (u >= 3.5) & (u <= W - 4.5) & (v >= 3.5) & (v <= H - 4.5)
     for r in report.results:
+        u, v = exact[r.strategy]
+        # Reference: the pattern at the exact source; only sources ≥ 4 px inside count.
+        ref = 255.0 * pattern(u, v)
+        inside = (u >= 3.5) & (u <= W - 4.5) & (v >= 3.5) & (v <= H - 4.5)
         g = report.grids[r.interp, r.precision, r.strategy]
         out = report.outputs[r.interp, r.precision, r.strategy]
         # The kept output is what this grid gives.
@@ -160,20 +177,36 @@ def test_error_figures_make_sense(report) -> None:  # type: ignore[no-untyped-de
     # Nearest fixed maps round to whole pixels: up to √2/2.
     nn = get(Interp.NEAREST, Precision.FIXED, Strategy.EXACT)
     assert 0.25 < nn.max_err_px <= math.sqrt(2) / 2 + 1e-6
-    # Approximate grids are worse than the exact one; better kernels give higher PSNR.
-    for strat in (Strategy.COARSE, Strategy.BLEND):
-        assert get(Interp.LINEAR, Precision.FLOAT32, strat).rms_err_px > 10 * ex.rms_err_px
+    # The product's approximate grids are worse than the exact one, but within the
+    # schedule's tolerance; better kernels give higher PSNR.
+    for strat in (Strategy.BLEND, Strategy.TABLE):
+        approx = get(Interp.LINEAR, Precision.FLOAT32, strat)
+        assert 10 * ex.rms_err_px < approx.rms_err_px and approx.max_err_px <= TOLERANCE_PX
     p = [get(i, Precision.FLOAT32, Strategy.EXACT).psnr_db for i in Interp]
     assert p[0] < p[1] < p[2]  # nearest < linear < cubic
 
 
-def test_blend_grid_is_the_mix_of_keyframe_grids(report) -> None:  # type: ignore[no-untyped-def]
-    g = report.grids[Interp.LINEAR, Precision.FLOAT32, Strategy.BLEND]
+def test_blend_and_table_grids_are_the_schedules(report) -> None:  # type: ignore[no-untyped-def]
+    # The blend strategy is GridSchedule's node set for a 0.4 -> 0.6 sweep at λ 0.5 (between
+    # its nodes, not at one), the table strategy its direction table: bit for bit.
     cam = Camera.from_hfov(W, H, HFOV)
-    a = build_grid(ViewTransform(cam, LambdaField.constant(0.4)))
-    b = build_grid(ViewTransform(cam, LambdaField.constant(0.6)))
-    np.testing.assert_allclose(g.map_x, 0.5 * a.map_x + 0.5 * b.map_x, rtol=0, atol=1e-5)
-    np.testing.assert_allclose(g.map_y, 0.5 * a.map_y + 0.5 * b.map_y, rtol=0, atol=1e-5)
+
+    def tf_for(field: LambdaField) -> ViewTransform:
+        return ViewTransform(cam, field)
+
+    sweep = LambdaTrack((Fraction(0), Fraction(2)), (), np.array([[0.4], [0.6]]))
+    s = GridSchedule(sweep, tf_for, prefetch=False)
+    assert s.mode == "blend" and s._blend is not None and LAM not in s.nodes
+    (want,) = s._blend.blended(LAM)
+    g = report.grids[Interp.LINEAR, Precision.FLOAT32, Strategy.BLEND]
+    np.testing.assert_array_equal(g.map_x, want.map_x)
+    np.testing.assert_array_equal(g.map_y, want.map_y)
+    assert not np.array_equal(g.map_x, build_grid(tf_for(LambdaField.constant(LAM))).map_x)
+    field = LambdaField.from_pairs([(0.0, 0.4), (180.0, 0.6)])
+    (want,) = DirectionTable(tf_for(field), (FULL,), (0.4, 0.6)).grids(tf_for(field))
+    g = report.grids[Interp.LINEAR, Precision.FLOAT32, Strategy.TABLE]
+    np.testing.assert_array_equal(g.map_x, want.map_x)
+    np.testing.assert_array_equal(g.map_y, want.map_y)
 
 
 def test_setup_validation() -> None:

@@ -4,13 +4,14 @@ Every configuration is one interpolation kernel × one map precision × one grid
 strategy, applied to the same correction (a 16:9 picture, 120° horizontal field
 of view, λ = 0.5, corner framing):
 
-- **strategies** — how the grid is obtained:
-  ``exact``: :func:`~zbvideo.geometry.grid.build_grid`, every pixel's own
-  position (constant λ: the 1-D table in ρ², within 1e-5 px of the exact map);
-  ``coarse``: the exact map at every 16th pixel only, upsampled bilinearly
-  with ``cv2.resize`` (cheap to rebuild, e.g. per frame);
-  ``blend``: the map for λ = 0.5 approximated by blending the λ = 0.4 and
-  λ = 0.6 grids linearly (what interpolating between two keyframe grids does);
+- **strategies** — the grid sources the product uses:
+  ``exact``: :func:`~zbvideo.maps.static.build_grid`, every pixel's own position
+  (constant λ: the 1-D table in ρ², within 1e-5 px of the exact map), as for a static λ;
+  ``blend``: the blended node set of :class:`~zbvideo.maps.schedule.GridSchedule`
+  (:class:`~zbvideo.maps.blend.NodeSet`) for a global λ sweeping the two
+  ``blend_keys`` (0.4 → 0.6), at λ = 0.5 between its nodes (cubic Hermite in λ);
+  ``table``: the :class:`~zbvideo.maps.table.DirectionTable` of a λ per direction
+  (0°: 0.4, 180°: 0.6, the schedule's mode for a λ per direction over time);
 - **precisions**: float32 maps, or OpenCV's fixed-point maps (1/32 px);
 - **kernels**: nearest, linear, cubic, lanczos.
 
@@ -20,10 +21,13 @@ Measured per configuration:
   repeated runs; spread = half the interquartile range), frames per second at
   1920×1080 and 3840×2160 (scaled from Mpx/s, or timed at those sizes with
   ``fps_sizes``);
+- the per-frame cost of the grid (``build s``): building it (``exact``), or blending
+  it from the cached node maps / reading it from the table, the one-off set-up of
+  the node set or the table left out;
 - geometric error of the map: the position each output pixel samples at (the
   float32 values, or the decoded fixed-point ones) against the exact float64
-  map of :meth:`~zbvideo.geometry.transform.ViewTransform.source_coords`; max
-  and RMS distance in input pixels;
+  map of :meth:`~zbvideo.geometry.transform.ViewTransform.source_coords` for the
+  λ field the strategy serves; max and RMS distance in input pixels;
 - PSNR of the output: a band-limited analytic pattern (:func:`pattern`) is
   rasterised at the input's pixel centres and remapped; the reference is the
   pattern evaluated in float64 at the exact source position of every output
@@ -50,10 +54,13 @@ from numpy.typing import NDArray
 
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import Camera
-from zbvideo.geometry.grid import RemapGrid
+from zbvideo.geometry.grid import FULL, RemapGrid
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.blend import NodeSet
+from zbvideo.maps.schedule import TOLERANCE_PX
 from zbvideo.maps.static import build_grid
+from zbvideo.maps.table import DirectionTable
 from zbvideo.warp import FixedGrid, Interp, remap_plane, to_fixed
 
 __all__ = [
@@ -63,8 +70,6 @@ __all__ = [
     "Precision",
     "Strategy",
     "bench_transform",
-    "blend_grid",
-    "coarse_grid",
     "effective_map",
     "exact_map",
     "map_error",
@@ -88,11 +93,11 @@ PSNR_MARGIN_PX = 4.0
 
 
 class Strategy(StrEnum):
-    """How the remap grid is obtained."""
+    """How the remap grid is obtained (the grid sources of :mod:`zbvideo.maps`)."""
 
     EXACT = "exact"
-    COARSE = "coarse"
     BLEND = "blend"
+    TABLE = "table"
 
 
 class Precision(StrEnum):
@@ -115,9 +120,8 @@ class BenchSetup:
     lam : float
         λ of the correction (constant).
     blend_keys : tuple of float
-        The two λ whose grids the ``blend`` strategy mixes (linearly, to ``lam``).
-    coarse_step : int
-        Node spacing in pixels of the ``coarse`` strategy.
+        The λ range of the ``blend`` node set (two keys around ``lam``) and of the
+        ``table``, whose field is λ = ``blend_keys[0]`` at 0° and ``blend_keys[1]`` at 180°.
     repeats : int
         Timed runs per configuration (after one warm-up run).
     fps_sizes : bool
@@ -134,7 +138,6 @@ class BenchSetup:
     hfov: float = 120.0
     lam: float = 0.5
     blend_keys: tuple[float, float] = (0.4, 0.6)
-    coarse_step: int = 16
     repeats: int = 15
     fps_sizes: bool = True
     threads: int | None = None
@@ -148,8 +151,6 @@ class BenchSetup:
             raise InvalidArgumentError(f"bench size {w}x{h} must be at least 2x2 pixels")
         if not (isinstance(self.repeats, int) and self.repeats >= 1):
             raise InvalidArgumentError(f"bench repeats {self.repeats!r} must be a positive integer")
-        if not (isinstance(self.coarse_step, int) and self.coarse_step >= 2):
-            raise InvalidArgumentError(f"coarse step {self.coarse_step!r} must be an integer ≥ 2")
         if self.threads is not None and self.threads < 1:
             raise InvalidArgumentError(f"threads {self.threads!r} must be ≥ 1")
         a, b = self.blend_keys
@@ -165,11 +166,12 @@ class BenchSetup:
         kw.update(overrides)
         return cls(**kw)
 
-    @property
-    def blend_weight(self) -> float:
-        """Weight of the upper key's grid: ``(λ - a) / (b - a)``."""
-        a, b = self.blend_keys
-        return (self.lam - a) / (b - a)
+    def field(self, strategy: Strategy) -> LambdaField:
+        """The λ field a strategy's grid serves: ``lam``, or the table's per-direction
+        field (``blend_keys[0]`` at 0°, ``blend_keys[1]`` at 180°)."""
+        if strategy is Strategy.TABLE:
+            return LambdaField.from_pairs([(0.0, self.blend_keys[0]), (180.0, self.blend_keys[1])])
+        return LambdaField.constant(self.lam)
 
 
 @dataclass(frozen=True)
@@ -231,7 +233,7 @@ class BenchReport:
             "hfov_deg": s.hfov,
             "lambda": s.lam,
             "blend_keys": list(s.blend_keys),
-            "coarse_step": s.coarse_step,
+            "fields": {str(st): s.field(st).describe() for st in s.strategies},
             "repeats": s.repeats,
             "fps_timed_at_size": s.fps_sizes,
             "threads": self.threads,
@@ -283,115 +285,48 @@ def exact_map(tf: ViewTransform) -> tuple[F64, F64]:
 
 # -- grid strategies ---------------------------------------------------------------------
 
-def _fill_edges(a: F64) -> F64:
-    """Replace NaN nodes on the outer ring by linear extrapolation from the two inner ones.
+def strategy_grid(tf: ViewTransform, strategy: Strategy, setup: BenchSetup
+                  ) -> tuple[RemapGrid, float]:
+    """The float32 grid of ``tf``'s camera and framing by one strategy, and its per-frame
+    cost in seconds.
 
-    The coarse lattice reaches half a cell beyond the frame, where the exact map may
-    be masked (its source lies outside the picture); the extrapolated value keeps the
-    bilinear upsampling well defined up to the frame's edge.
+    ``exact`` builds the grid of ``tf`` (its λ: ``setup.lam``); ``blend`` sets up the
+    node set of a global λ over ``setup.blend_keys`` and blends the frame at
+    ``setup.lam`` (timed: the second blend, node maps cached, as for every frame
+    after an interval's first); ``table`` builds the direction table over
+    ``setup.blend_keys`` and reads the frame of :meth:`BenchSetup.field` (timed: the
+    second read).
     """
-    a = a.copy()
-    for _ in range(2):  # columns then rows, twice so the corners fill too
-        if a.shape[1] >= 3:
-            for c, c1, c2 in ((0, 1, 2), (-1, -2, -3)):
-                bad = ~np.isfinite(a[:, c])
-                a[bad, c] = 2.0 * a[bad, c1] - a[bad, c2]
-        if a.shape[0] >= 3:
-            for r, r1, r2 in ((0, 1, 2), (-1, -2, -3)):
-                bad = ~np.isfinite(a[r, :])
-                a[r, bad] = 2.0 * a[r1, bad] - a[r2, bad]
-    return a
+    field = setup.field(strategy)
 
+    def transform_for(f: LambdaField) -> ViewTransform:
+        return ViewTransform(tf.camera, f, tf.framing, tf.out_size, tf.crop, tf.zoom_scale)
 
-def coarse_grid(tf: ViewTransform, step: int = 16) -> RemapGrid:
-    """The exact map at every ``step``-th pixel, bilinearly upsampled with ``cv2.resize``.
-
-    Node ``k`` sits at output pixel ``step·(k-1) + (step-1)/2``: the cell centres of
-    ``cv2.resize``'s pixel-area convention (destination ``x'`` reads source
-    ``(x' + ½)/step - ½``), with one extra ring of nodes so that every output pixel lies
-    between nodes. The resized maps are cropped by ``step`` to the output size.
-
-    Parameters
-    ----------
-    tf : ViewTransform
-        The correction.
-    step : int
-        Node spacing in output pixels.
-
-    Returns
-    -------
-    RemapGrid
-        float32 maps of the output's shape; ``valid`` marks non-finite results only.
-    """
-    W, H = tf.width, tf.height
-    nx, ny = -(-W // step) + 2, -(-H // step) + 2
-    xs = step * (np.arange(nx, dtype=np.float64) - 1.0) + (step - 1) / 2.0
-    ys = step * (np.arange(ny, dtype=np.float64) - 1.0) + (step - 1) / 2.0
-    u, v = tf.source_coords(xs, ys)
-    maps = []
-    for a in (_fill_edges(u), _fill_edges(v)):
-        up = cv2.resize(a.astype(np.float32), (nx * step, ny * step),
-                        interpolation=cv2.INTER_LINEAR)
-        maps.append(np.ascontiguousarray(up[step:step + H, step:step + W]))
-    return _finish(maps[0], maps[1], None)
-
-
-def blend_grid(a: RemapGrid, b: RemapGrid, weight: float) -> RemapGrid:
-    """``(1 - weight)·a + weight·b``: two keyframe grids mixed linearly.
-
-    Parameters
-    ----------
-    a, b : RemapGrid
-        Grids of the same shape (e.g. for λ = 0.4 and λ = 0.6).
-    weight : float
-        Weight of ``b`` in [0, 1].
-
-    Returns
-    -------
-    RemapGrid
-        The blend; a sample is valid where both inputs are.
-    """
-    if a.shape != b.shape:
-        raise InvalidArgumentError(f"cannot blend grids of shapes {a.shape} and {b.shape}")
-    wa, wb = np.float32(1.0 - weight), np.float32(weight)
-    mx = wa * a.map_x + wb * b.map_x
-    my = wa * a.map_y + wb * b.map_y
-    valid = None
-    if a.valid is not None or b.valid is not None:
-        valid = np.ones(a.shape, bool)
-        for g in (a, b):
-            if g.valid is not None:
-                valid &= g.valid
-    return _finish(mx, my, valid)
-
-
-def _finish(mx: NDArray[np.float32], my: NDArray[np.float32],
-            valid: NDArray[np.bool_] | None) -> RemapGrid:
-    """Mask non-finite samples, make the arrays read-only and wrap them."""
-    bad = ~(np.isfinite(mx) & np.isfinite(my))
-    if valid is not None:
-        bad |= ~valid
-    if bad.any():
-        mx[bad] = -1.0
-        my[bad] = -1.0
-        valid = ~bad
-        valid.setflags(write=False)
-    else:
-        valid = None
-    mx.setflags(write=False)
-    my.setflags(write=False)
-    return RemapGrid(mx, my, valid)
-
-
-def strategy_grid(tf: ViewTransform, strategy: Strategy, setup: BenchSetup) -> RemapGrid:
-    """The float32 grid of ``tf`` (of constant λ = ``setup.lam``) by one strategy."""
     if strategy is Strategy.EXACT:
-        return build_grid(tf)
-    if strategy is Strategy.COARSE:
-        return coarse_grid(tf, setup.coarse_step)
-    lo, hi = (ViewTransform(tf.camera, LambdaField.constant(k), tf.framing, tf.out_size,
-                            tf.crop, tf.zoom_scale) for k in setup.blend_keys)
-    return blend_grid(build_grid(lo), build_grid(hi), setup.blend_weight)
+        t0 = time.perf_counter()
+        grid = build_grid(transform_for(field))
+        return grid, time.perf_counter() - t0
+    if strategy is Strategy.BLEND:
+        keys = setup.blend_keys
+        nodes = NodeSet(transform_for(LambdaField.constant(keys[0])), transform_for, (FULL,),
+                        keys, keys, TOLERANCE_PX)
+        nodes.setup()
+        lam = field.values[0]
+        if lam in nodes.nodes or not nodes.served(lam):
+            raise InvalidArgumentError(f"lambda {lam:g} is a node of {nodes.nodes}: not blended")
+
+        def make() -> tuple[RemapGrid, ...]:
+            return nodes.blended(lam)
+    else:
+        table = DirectionTable(transform_for(field), (FULL,), setup.blend_keys)
+        frame = transform_for(field)
+
+        def make() -> tuple[RemapGrid, ...]:
+            return table.grids(frame)
+    make()  # node maps, or the table's per-plane quantities, made once
+    t0 = time.perf_counter()
+    (grid,) = make()
+    return grid, time.perf_counter() - t0
 
 
 def with_precision(grid: RemapGrid, precision: Precision,
@@ -537,19 +472,21 @@ def run_bench(setup: BenchSetup | None = None,
 def _run(setup: BenchSetup, say: Callable[[str], None], keep: bool) -> BenchReport:
     w, h = setup.size
     tf = bench_transform(setup.size, setup.hfov, setup.lam)
-    say(f"exact float64 map at {w}x{h}")
-    u, v = exact_map(tf)
-    mask = psnr_mask(u, v, w, h)
-    with np.errstate(invalid="ignore"):
-        ref = 255.0 * pattern(u, v)
     src = render_pattern(w, h)
     report = BenchReport(setup, [], cv2.getNumThreads())
 
     grids: dict[Strategy, tuple[RemapGrid, float]] = {}
+    # The exact float64 map of each served field, its PSNR mask and reference.
+    refs: dict[LambdaField, tuple[F64, F64, NDArray[np.bool_], F64]] = {}
     for strategy in setup.strategies:
         say(f"grid by strategy {strategy.value}")
-        t0 = time.perf_counter()
-        grids[strategy] = (strategy_grid(tf, strategy, setup), time.perf_counter() - t0)
+        grids[strategy] = strategy_grid(tf, strategy, setup)
+        field = setup.field(strategy)
+        if field not in refs:
+            say(f"exact float64 map at {w}x{h} for lambda {field.describe()}")
+            u, v = exact_map(ViewTransform(tf.camera, field))
+            with np.errstate(invalid="ignore"):
+                refs[field] = (u, v, psnr_mask(u, v, w, h), 255.0 * pattern(u, v))
 
     # Grids at the fps sizes, when timed there.
     fps_grids: dict[tuple[tuple[int, int], Strategy], RemapGrid] = {}
@@ -558,13 +495,14 @@ def _run(setup: BenchSetup, say: Callable[[str], None], keep: bool) -> BenchRepo
             big = bench_transform(size, setup.hfov, setup.lam)
             for strategy in setup.strategies:
                 say(f"grid by strategy {strategy.value} at {size[0]}x{size[1]}")
-                fps_grids[size, strategy] = strategy_grid(big, strategy, setup)
+                fps_grids[size, strategy] = strategy_grid(big, strategy, setup)[0]
     planes = {size: render_pattern(*size) for size in (HD, UHD)} if setup.fps_sizes else {}
 
     for interp in setup.interps:
         for precision in setup.precisions:
             for strategy in setup.strategies:
                 grid32, build_s = grids[strategy]
+                u, v, mask, ref = refs[setup.field(strategy)]
                 g = with_precision(grid32, precision, interp)
                 say(f"{interp.value} {precision.value} {strategy.value}")
                 q25, med, q75 = _time_remap(src, g, interp, setup.repeats)
@@ -620,7 +558,7 @@ def plot_report(report: BenchReport, path: str | Path) -> None:
 
     colours = {Interp.NEAREST: "tab:red", Interp.LINEAR: "tab:blue",
                Interp.CUBIC: "tab:green", Interp.LANCZOS: "tab:purple"}
-    markers = {Strategy.EXACT: "o", Strategy.COARSE: "s", Strategy.BLEND: "^"}
+    markers = {Strategy.EXACT: "o", Strategy.BLEND: "^", Strategy.TABLE: "s"}
     fig = Figure(figsize=(11, 4.5), layout="constrained")
     FigureCanvasAgg(fig)
     ax_err, ax_psnr = fig.subplots(1, 2)

@@ -20,9 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
         help="throughput against map error and PSNR for each interpolation, precision, grid",
         description=(
             "Benchmark the remap stage: for each interpolation (nearest, linear, cubic, "
-            "lanczos) x map precision (float32, fixed-point) x grid strategy (exact; coarse "
-            "grid every 16 px, bilinearly upsampled; blend of the lambda 0.4 and 0.6 grids "
-            "standing in for lambda 0.5), print throughput (Mpx/s, fps at 1080p and 4K) "
+            "lanczos) x map precision (float32, fixed-point) x grid strategy (the grid sources "
+            "of a job: exact static grid; blended lambda nodes of a 0.4 -> 0.6 sweep at "
+            "lambda 0.5; direction table of lambda 0.4 at 0 deg, 0.6 at 180 deg), print "
+            "throughput (Mpx/s, fps at 1080p and 4K), the per-frame cost of the grid "
             "and error (max and RMS geometric error of the map against the exact float64 "
             "map; PSNR against a reference sampled exactly at the exact source positions)."
         ),
@@ -53,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
 
 def run(args: argparse.Namespace) -> int:
     """Run ``bench``; returns the exit status."""
-    from zbvideo.bench import BenchSetup, plot_report, require_matplotlib, run_bench
+    from zbvideo.bench import BenchSetup, Strategy, plot_report, require_matplotlib, run_bench
 
     target = None
     if args.plot is not None:
@@ -89,8 +90,9 @@ def run(args: argparse.Namespace) -> int:
         s = report.setup
         sys.stdout.write(
             f"zbvideo bench: {s.size[0]}x{s.size[1]} uint8 luma, hfov {s.hfov:g}°, "
-            f"lambda {s.lam:g} (blend of {s.blend_keys[0]:g}/{s.blend_keys[1]:g}), coarse "
-            f"step {s.coarse_step} px, {s.repeats} repeats, {report.threads} OpenCV "
+            f"lambda {s.lam:g} (blend: nodes over {s.blend_keys[0]:g}-{s.blend_keys[1]:g}; "
+            f"table: {s.field(Strategy.TABLE).describe()}), {s.repeats} repeats, "
+            f"{report.threads} OpenCV "
             f"thread(s); fps {'timed at' if s.fps_sizes else 'scaled to'} 1920x1080 / "
             "3840x2160\n")
         sys.stdout.write((report.markdown() if args.markdown else report.table()) + "\n")
