@@ -52,15 +52,84 @@ __all__ = ["TOLERANCE_PX", "GridSchedule"]
 TOLERANCE_PX = 0.05
 
 
+class _Transforms:
+    """The transformations at λ fields, memoized (fit framing costs a search each) and
+    shared by the caller's and the worker's threads."""
+
+    def __init__(self, make: Callable[[LambdaField], ViewTransform]) -> None:
+        self._make = make
+        self._tfs: OrderedDict[LambdaField, ViewTransform] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def __call__(self, field: LambdaField) -> ViewTransform:
+        with self._lock:
+            tf = self._tfs.get(field)
+        if tf is None:
+            tf = self._make(field)
+            with self._lock:
+                self._tfs[field] = tf
+                while len(self._tfs) > 512:
+                    self._tfs.popitem(last=False)
+        return tf
+
+
+class _Worker:
+    """The schedule's worker thread (made on first use) and the guess it is computing.
+
+    It runs the node set-up and the grids of the frame expected next; the schedule's
+    state is touched by one thread at a time (:meth:`take` waits for the guess).
+    """
+
+    def __init__(self) -> None:
+        self._pool: ThreadPoolExecutor | None = None
+        self._pending: tuple[LambdaField, Future[Any]] | None = None
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
+        """Run ``fn(*args)`` on the worker thread."""
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="zbvideo-grids")
+        return self._pool.submit(fn, *args)
+
+    def guess(self, field: LambdaField, fn: Callable[..., Any], *args: Any) -> None:
+        """Compute ``fn(*args)``, the grids of ``field``, ahead."""
+        self._pending = (field, self.submit(fn, *args))
+
+    def wait(self) -> None:
+        """Wait for the guess being computed, if any (its errors are left to :meth:`take`)."""
+        if self._pending is not None:
+            self._pending[1].exception()
+
+    def take(self, field: LambdaField) -> Any:
+        """Wait for the guess; its result if it was for ``field`` (else None)."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return None
+        want, future = pending
+        try:
+            result = future.result()
+        except Exception:  # a guess that failed: the frame's own computation reports it
+            return None
+        return result if want == field else None
+
+    def close(self) -> None:
+        """Drop the guess and stop the thread."""
+        if self._pending is not None:
+            self._pending[1].cancel()
+            self._pending = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+
 
 class GridSchedule:
     """The remap grids of every frame of a clip, for a λ track.
 
     Picks the mode (see the module docstring), caches exact grids and the last frame's,
     counts what it builds and serves, and computes the next frame's grids ahead on a
-    worker thread. With λ varying over time the same in every direction the grids come
-    from a :class:`~zbvideo.maps.blend.NodeSet` (nodes chosen so that the blend stays
-    within ``tolerance_px`` of the exact map at every sample, by a bound over all radii).
+    worker thread; the blended grids come from a :class:`~zbvideo.maps.blend.NodeSet`.
     Implements :class:`~zbvideo.maps.base.GridSource`.
 
     Parameters
@@ -125,8 +194,7 @@ class GridSchedule:
         prefetch: bool = True,
     ) -> None:
         self.track = track if isinstance(track, LambdaTrack) else LambdaTrack.constant(track)
-        self._transform_for = transform_for
-        self._tfs: OrderedDict[LambdaField, ViewTransform] = OrderedDict()
+        self._transforms = _Transforms(transform_for)
         self.layouts = tuple(layouts)
         if not (tolerance_px > 0 and math.isfinite(tolerance_px)):
             raise ConfigError(f"grid tolerance {tolerance_px!r} must be a positive number of px")
@@ -142,12 +210,10 @@ class GridSchedule:
         self._blend: NodeSet | None = None  # the node set (mode "blend")
         self._key_values: frozenset[float] = frozenset()
         self._setup: Future[None] | None = None
-        self._tf_lock = threading.Lock()
         self.mode = "static"
         self.prefetch = bool(prefetch)
         self._prev_t: Fraction | float | None = None
-        self._pending: tuple[LambdaField, Future[Any]] | None = None
-        self._pool: ThreadPoolExecutor | None = None
+        self._worker = _Worker()
         # Validate every key against the camera before any frame is made.
         for row in self.track.values:
             self.transform_for(self._field(row))
@@ -161,7 +227,7 @@ class GridSchedule:
                                   self.track.value_range, self.track.key_values,
                                   self.tolerance_px, self._max_nodes)
             if self.prefetch:  # overlaps the first (key) frame's exact grids
-                self._setup = self._worker().submit(self._blend.setup)
+                self._setup = self._worker.submit(self._blend.setup)
             else:
                 self._blend.setup()
         elif self._radial():
@@ -196,23 +262,14 @@ class GridSchedule:
     @property
     def grids_built(self) -> int:
         """Plane grids computed so far (see the class's attributes); waits for the worker."""
-        if self._pending is not None:
-            self._pending[1].exception()  # the count includes work done ahead
+        self._worker.wait()  # the count includes work done ahead
         nodes = 0 if self._blend is None else self._blend.maps_built
         return self._grids_built + nodes
 
     # -- helpers ---------------------------------------------------------------------------
     def transform_for(self, field: LambdaField) -> ViewTransform:
         """The transformation at a λ field (memoized: fit framing costs a search each)."""
-        with self._tf_lock:  # the worker thread uses the cache too
-            tf = self._tfs.get(field)
-        if tf is None:
-            tf = self._transform_for(field)
-            with self._tf_lock:
-                self._tfs[field] = tf
-                while len(self._tfs) > 512:
-                    self._tfs.popitem(last=False)
-        return tf
+        return self._transforms(field)
 
     def _radial(self) -> bool:
         """True when a constant λ gives a radial map (no lens, or a radially symmetric one)."""
@@ -301,7 +358,7 @@ class GridSchedule:
                 return *self._last[1:], True
             return *self._last[1:], False
         field = self.track.field_at(t)
-        ahead = self._take_prefetched(field)
+        ahead = self._worker.take(field)
         if self._last is not None and self._last[0] == field:
             result = *self._last[1:], False
         else:
@@ -369,37 +426,11 @@ class GridSchedule:
         nxt = self.track.field_at(t + (t - prev))
         if nxt == self._last[0]:
             return
-        self._pending = (nxt, self._worker().submit(self._compute_ahead, nxt, self.prepare))
-
-    def _worker(self) -> ThreadPoolExecutor:
-        if self._pool is None:
-            from concurrent.futures import ThreadPoolExecutor
-
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="zbvideo-grids")
-        return self._pool
-
-    def _take_prefetched(self, field: LambdaField
-                         ) -> tuple[tuple[RemapGrid, ...], tuple[Any, Any] | None] | None:
-        """Wait for the worker; its grids (and prepared form) if they are for ``field``
-        (else None)."""
-        pending, self._pending = self._pending, None
-        if pending is None:
-            return None
-        want, future = pending
-        try:
-            grids = future.result()
-        except Exception:  # a guess that failed: the frame's own computation reports it
-            return None
-        return grids if want == field else None
+        self._worker.guess(nxt, self._compute_ahead, nxt, self.prepare)
 
     def close(self) -> None:
-        """Stop the worker thread (also done when the schedule is garbage-collected)."""
-        if self._pending is not None:
-            self._pending[1].cancel()
-            self._pending = None
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
+        """Stop the worker thread."""
+        self._worker.close()
 
     def describe(self) -> dict[str, Any]:
         """JSON-friendly summary: ``mode``, the counts (see the class's attributes), the

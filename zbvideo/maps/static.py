@@ -1,10 +1,7 @@
 """Static remap grids: the per-pixel source coordinates of one transformation, built once.
 
-A :class:`RemapGrid` holds read-only float32 ``map_x``/``map_y`` arrays in the
-layout ``cv2.remap`` takes, plus a mask of output samples that show nothing.
-Grids exist per *plane*: the full-resolution plane and subsampled chroma planes
-(:class:`PlaneLayout`), whose samples sit at the luma positions given by the
-chroma siting (DESIGN.md §2), so colour stays on luma.
+One :class:`~zbvideo.geometry.grid.RemapGrid` per plane, its samples placed by the
+shared :class:`~zbvideo.maps.lattice.PlaneLattice`.
 
 For a constant λ the transformation is radial: the source of an output sample
 is ``c + (p - c) · M(ρ²)``. ``M`` is solved exactly (Newton, see

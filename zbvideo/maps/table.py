@@ -180,6 +180,9 @@ class DirectionTable:
         self.f_px = float(max(tf.camera.fx, tf.camera.fy))
         self.planes = tuple(_Plane(tf, lay) for lay in layouts)
         self._angles = np.arange(ANGLE_SAMPLES + 1) * (2.0 * math.pi / ANGLE_SAMPLES)
+        self.n_rho = self.n_lam = 0  # the table's, set by _build
+        self.table = np.zeros((0, 0), dtype=np.float32)
+        self._rho_scale = self._lam_scale = 0.0
         n_rho, n_lam = 257, 9 if hi > lo else 1
         while True:
             self._build(n_rho, n_lam)
