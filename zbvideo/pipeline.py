@@ -331,7 +331,7 @@ def correct_video(src: str | Path, dst: str | Path | None, correction: Correctio
         if out_path is None:
             job.run(None)
         else:
-            with atomic_output(out_path) as tmp:
+            with atomic_output(out_path, replace=opts.overwrite) as tmp:
                 job.run(tmp)
         seconds = time.perf_counter() - t0
         summary = job.summary()

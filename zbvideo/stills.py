@@ -107,7 +107,7 @@ def correct_still_file(
     t2 = time.perf_counter()
     if out.ndim == 3 and out.shape[2] == 1:
         out = out[:, :, 0]
-    dropped = write_image(dst_p, out, with_size(info, out), quality=quality)
+    dropped = write_image(dst_p, out, with_size(info, out), quality=quality, replace=overwrite)
 
     summary: dict[str, Any] = {
         "input": str(src_p),

@@ -344,7 +344,7 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
         rgb = after
     bgr = np.ascontiguousarray(rgb[..., ::-1])
     info = replace(ImageInfo.of_array(bgr), icc_profile=srgb_icc_profile())
-    dropped = write_image(out_p, bgr, info, quality=quality)
+    dropped = write_image(out_p, bgr, info, quality=quality, replace=overwrite)
     tf = r["tf"]
     return {
         "input": str(src_p), "output": str(out_p), "still": r["still"],

@@ -9,6 +9,7 @@ temporary file, so nothing partial ever appears under the target name.
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 from collections.abc import Iterator
@@ -16,7 +17,7 @@ from pathlib import Path
 
 from zbvideo.errors import InputFileError, OutputFileError
 
-__all__ = ["atomic_output", "check_input", "check_output"]
+__all__ = ["TEMP_MARKER", "atomic_output", "check_input", "check_output", "temp_pattern"]
 
 
 def check_input(path: str | os.PathLike[str]) -> Path:
@@ -94,18 +95,96 @@ def _umask() -> int:
     return mask
 
 
-@contextlib.contextmanager
-def atomic_output(target: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
+#: Marker in every temporary name, so clean-up never touches a file a user made.
+TEMP_MARKER = ".zbvideo-part"
 
-    The temporary name keeps the target's extension (muxers and image writers
-    choose the format from it). On any exception the temporary file is removed
+#: Longest file name most filesystems take (bytes).
+_NAME_MAX = 255
+
+
+def temp_pattern(target: str | os.PathLike[str]) -> str:
+    """Glob pattern (in the target's directory) of :func:`atomic_output`'s temporary names."""
+    target = Path(target)
+    return f".{glob.escape(_temp_stem(target))}.*{TEMP_MARKER}{glob.escape(target.suffix)}"
+
+
+def _temp_stem(target: Path) -> str:
+    """The target's stem, shortened so that the temporary name fits in ``_NAME_MAX`` bytes."""
+    room = _NAME_MAX - len(f"..XXXXXXXX{TEMP_MARKER}{target.suffix}".encode())
+    stem = target.stem
+    while len(stem.encode()) > room:
+        stem = stem[:-1]
+    return stem
+
+
+def _place(tmp: Path, target: Path, replace: bool) -> None:
+    """Move a finished temporary file to ``target``.
+
+    With ``replace`` False, a file that appeared under the target name since the job
+    started (another run, a user) is kept: the temporary file is hard-linked under the
+    target name, which fails if the name exists, then unlinked. Filesystems without hard
+    links fall back to an existence check followed by the rename.
+    """
+    if replace:
+        os.replace(tmp, target)
+        return
+    taken = (f"{target}: appeared while the job ran (another run or program wrote it); it "
+             "was kept and this run's output discarded; pass --overwrite to replace it")
+    try:
+        os.link(tmp, target, follow_symlinks=False)
+    except FileExistsError:
+        raise OutputFileError(taken) from None
+    except OSError:  # no hard links here (some network and FAT filesystems)
+        if os.path.lexists(target):
+            raise OutputFileError(taken) from None
+        os.replace(tmp, target)
+        return
+    tmp.unlink()
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename in ``directory`` durable (no-op where directories cannot be opened)."""
+    with contextlib.suppress(OSError, AttributeError):
+        fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_output(target: str | os.PathLike[str], replace: bool = True) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; move it onto ``target`` on success.
+
+    The temporary name (``.STEM.XXXXXXXX.zbvideo-partEXT``, the stem shortened where
+    the name would pass 255 bytes) keeps the target's extension (muxers and image
+    writers choose the format from it). On any exception the temporary file is removed
     and the exception propagates.
+
+    Parameters
+    ----------
+    target : path
+        The final name.
+    replace : bool
+        Replace a file that exists under ``target`` once the output is complete (the
+        caller checked beforehand that this is allowed: ``--overwrite``). False keeps
+        anything found there then and raises :class:`OutputFileError`.
+
+    Raises
+    ------
+    OutputFileError
+        If the directory is not writable, nothing was written, or (``replace`` False)
+        the target name was taken meanwhile.
     """
     target = Path(target)
     parent = target.parent if str(target.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=f".part{target.suffix}",
-                               dir=parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{_temp_stem(target)}.",
+                                   suffix=f"{TEMP_MARKER}{target.suffix}", dir=parent)
+    except OSError as exc:
+        raise OutputFileError(
+            f"{target}: cannot create a file in {parent} ({exc.strerror or exc}); check that "
+            "the directory exists and is writable") from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -114,7 +193,8 @@ def atomic_output(target: str | os.PathLike[str]) -> Iterator[Path]:
             raise OutputFileError(f"{target}: nothing was written")
         # mkstemp makes the file private (0600); give it the mode a plain open() would.
         os.chmod(tmp_path, 0o666 & ~_umask())
-        os.replace(tmp_path, target)
+        _place(tmp_path, target, replace)
+        _fsync_dir(parent)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp_path.unlink()

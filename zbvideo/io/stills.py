@@ -579,6 +579,7 @@ def write_image(
     info: ImageInfo | None = None,
     *,
     quality: int = 95,
+    replace: bool = True,
 ) -> list[str]:
     """Write a picture atomically, in the format its extension names.
 
@@ -597,6 +598,9 @@ def write_image(
         Metadata to carry: its EXIF and ICC profile go into JPEG and PNG outputs.
     quality : int
         JPEG/WebP quality, 1–100 (default 95; JPEG chroma is not subsampled).
+    replace : bool
+        Replace a file that appears under ``path`` while writing (``--overwrite``);
+        False keeps it and raises :class:`~zbvideo.errors.OutputFileError`.
 
     Returns
     -------
@@ -627,7 +631,7 @@ def write_image(
         except ImportError:
             pass
         else:
-            return _write_tiff(tifffile, path, img, info)
+            return _write_tiff(tifffile, path, img, info, replace)
     kinds: list[int] = []
     blobs: list[NDArray] = []
     dropped: list[str] = []
@@ -641,7 +645,7 @@ def write_image(
         else:
             dropped.append(name)
     params = _encode_params(fmt, quality)
-    with atomic_output(path) as tmp, _captured_c_stderr() as lines:
+    with atomic_output(path, replace) as tmp, _captured_c_stderr() as lines:
         try:
             if kinds:
                 ok = cv2.imwriteWithMetadata(str(tmp), img, kinds, blobs, params)
@@ -658,7 +662,7 @@ def write_image(
 
 
 def _write_tiff(tifffile: object, path: str | os.PathLike[str], img: NDArray,
-                info: ImageInfo | None) -> list[str]:
+                info: ImageInfo | None, replace: bool = True) -> list[str]:
     """Write a TIFF with tifffile: RGB(A) order, alpha tagged, ICC kept, deflate."""
     ch = _channels(img)
     data = img if ch == 1 else img[..., [2, 1, 0, 3][:ch]]
@@ -668,7 +672,7 @@ def _write_tiff(tifffile: object, path: str | os.PathLike[str], img: NDArray,
         kw["extrasamples"] = ["unassalpha"]
     if info is not None and info.icc_profile:
         kw["iccprofile"] = info.icc_profile
-    with atomic_output(path) as tmp:
+    with atomic_output(path, replace) as tmp:
         try:
             tifffile.imwrite(tmp, np.ascontiguousarray(data), **kw)  # type: ignore[attr-defined]
         except OSError as exc:
