@@ -141,7 +141,7 @@ def test_killed_worker_leaves_no_output_and_the_rerun_completes_it(tmp_path: Pat
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
-        while not list(out.glob(".long.*.part.mkv")):  # the worker is writing
+        while not list(out.glob(".long.*.zbvideo-part.mkv")):  # the worker is writing
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.05)
         workers = [p for p in _children(proc.pid)
@@ -155,7 +155,7 @@ def test_killed_worker_leaves_no_output_and_the_rerun_completes_it(tmp_path: Pat
             proc.kill()
     assert proc.returncode == 1, stderr
     s = json.loads(stdout)
-    assert s["failed"] == 1 and "worker process died" in s["outputs"][0]["error"]
+    assert s["failed"] == 1 and "worker process was killed by signal 9" in s["outputs"][0]["error"]
     assert not (out / "long.mkv").exists()  # nothing under the output name
     r = batch("jobs.toml", "--json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -262,7 +262,7 @@ def test_dask_worker_killed_mid_job_is_replaced_and_the_output_completes(tmp_pat
             busy: list[str] = []
             while not busy:  # the task is on a worker and writing its temporary file
                 assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-                if list(out.glob(".long.*.part.mkv")):
+                if list(out.glob(".long.*.zbvideo-part.mkv")):
                     busy = [w for w, keys in client.processing().items() if keys]
                 time.sleep(0.05)
             pid = client.run(os.getpid, workers=busy)[busy[0]]

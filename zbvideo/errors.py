@@ -54,5 +54,9 @@ class EncodeError(ZbVideoError, RuntimeError):
     """Media could not be encoded or written while processing (exit status 1)."""
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, unwound like Ctrl-C so temporary outputs are removed (exit status 143)."""
+
+
 class ConfigError(InvalidArgumentError):
     """A preset, keyframe or job file is invalid (exit status 2)."""

@@ -8,14 +8,17 @@ Executors map it over tasks and yield ``(task, result)`` as tasks finish.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from multiprocessing import connection as mp_connection
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -123,7 +126,13 @@ class InlineExecutor:
 
 
 class LocalExecutor:
-    """A pool of worker processes on this machine.
+    """Worker processes on this machine, one fresh (spawned) process per task.
+
+    A process per task isolates the tasks: a worker that dies (killed, out of memory)
+    fails only its own task, and each correction starts with clean memory. Workers watch
+    their parent and stop (removing their temporary output) when it dies, even by
+    ``kill -9``. When the run is interrupted (Ctrl-C, SIGTERM, or the caller closing the
+    iterator) queued tasks never start and running workers are stopped the same way.
 
     Parameters
     ----------
@@ -139,21 +148,107 @@ class LocalExecutor:
         self.workers = workers or max(1, min(4, cpus // 2))
 
     def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
-        """Run tasks in fresh (spawned) processes; a dead worker fails its tasks only."""
-        if not tasks:
-            return
+        """Run tasks, at most :attr:`workers` at once; yield each with its result."""
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
-                                 mp_context=ctx) as pool:
-            futures = {pool.submit(run_task, t): t for t in tasks}
-            for fut in as_completed(futures):
-                task = futures[fut]
-                try:
-                    yield task, fut.result()
-                except BrokenProcessPool:
-                    yield task, {"status": "failed", "error": (
-                        f"{task.input}: the worker process died (killed?) before finishing; "
-                        "rerun the batch to redo it")}
+        queued = list(reversed(tasks))
+        running: dict[Any, _Worker] = {}  # by the result pipe's receiving end
+        try:
+            while queued or running:
+                while queued and len(running) < self.workers:
+                    w = _Worker.start(ctx, queued.pop())
+                    running[w.conn] = w
+                ready = mp_connection.wait([*running, *(w.proc.sentinel for w in running.values())])
+                for w in list(running.values()):
+                    if w.conn not in ready and w.proc.sentinel not in ready:
+                        continue
+                    if w.result is None:
+                        with contextlib.suppress(EOFError, OSError):
+                            if w.conn.poll():
+                                w.result = w.conn.recv()
+                    if w.result is None and w.proc.is_alive():
+                        continue  # its pipe closed first; the exit follows
+                    w.proc.join()
+                    del running[w.conn]
+                    w.conn.close()
+                    yield w.task, w.outcome()
+        finally:
+            _stop_workers(list(running.values()))
+
+
+#: Seconds a stopped worker has to remove its temporary output before it is killed.
+_STOP_GRACE_S = 10.0
+
+
+@dataclass
+class _Worker:
+    """One task's worker process and the pipe its result comes back on."""
+
+    task: Task
+    proc: Any
+    conn: Any
+    result: dict[str, Any] | None = None
+
+    @classmethod
+    def start(cls, ctx: Any, task: Task) -> _Worker:
+        recv, send = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_worker_main, args=(task, send, os.getpid()),
+                           name=f"zbvideo-{task.name}")
+        proc.start()
+        send.close()
+        return cls(task, proc, recv)
+
+    def outcome(self) -> dict[str, Any]:
+        """The task's result, or a failure naming how its worker ended."""
+        if self.result is not None:
+            return self.result
+        code = self.proc.exitcode
+        how = (f"was killed by signal {-code}" if code is not None and code < 0
+               else f"exited with status {code}")
+        return {"status": "failed", "error": (
+            f"{self.task.input}: the worker process {how} before finishing; rerun the batch "
+            "to redo it")}
+
+
+def _stop_workers(workers: list[_Worker]) -> None:
+    """SIGTERM each running worker, give it time to clean up, then kill what is left."""
+    for w in workers:
+        with contextlib.suppress(OSError, ValueError):
+            w.proc.terminate()
+    deadline = time.monotonic() + _STOP_GRACE_S
+    for w in workers:
+        w.proc.join(max(0.0, deadline - time.monotonic()))
+        if w.proc.is_alive():
+            w.proc.kill()
+            w.proc.join()
+        w.conn.close()
+
+
+class _Stopped(KeyboardInterrupt):
+    """SIGTERM (or the parent's death) in a worker, unwound so its temporary file goes."""
+
+
+def _raise_stopped(signum: int, frame: object) -> None:
+    raise _Stopped
+
+
+def _watch_parent(parent: int) -> None:
+    """Stop this worker when its parent process is gone (reparented: ``kill -9``)."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _worker_main(task: Task, conn: Any, parent: int) -> None:
+    """Body of a worker process: run one task and send its result to the parent."""
+    signal.signal(signal.SIGTERM, _raise_stopped)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    try:
+        result = run_task(task)
+    except KeyboardInterrupt:
+        sys.exit(130)  # Ctrl-C or stopped: the temporary output is already removed
+    with contextlib.suppress(OSError):
+        conn.send(result)
+    conn.close()
 
 
 class DaskExecutor:
@@ -190,6 +285,7 @@ class DaskExecutor:
         """Submit every task; yield results as they complete."""
         from distributed import as_completed as dask_completed
 
+        futures: list[Any] = []
         try:
             futures = [self.client.submit(run_task, t, key=f"zbvideo-{t.name}-{t.fingerprint[:12]}"
                                           f"-{os.getpid()}-{i}", pure=False)
@@ -204,4 +300,8 @@ class DaskExecutor:
                         f"{task.input}: the Dask task failed ({type(exc).__name__}: {exc}); "
                         "rerun the batch to redo it")}
         finally:
+            # Interrupted: queued tasks must not start (a running one cannot be stopped
+            # from here; see run_batch's report).
+            with contextlib.suppress(Exception):
+                self.client.cancel([f for f in futures if not f.done()])
             self.client.close()

@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import zbvideo
+from zbvideo.batch.manifest import MANIFEST_NAME, file_digest
 from zbvideo.color.options import RESAMPLE_MODES
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, InvalidArgumentError, ZbVideoError
@@ -51,14 +52,11 @@ __all__ = [
     "MANIFEST_NAME",
     "OPTIONS",
     "BatchPlan",
-    "Manifest",
     "Task",
     "load_jobs",
     "output_name",
 ]
 
-#: File name of the manifest inside ``output_dir``.
-MANIFEST_NAME = ".zbvideo-batch.json"
 
 _TOP = ("output_dir", "workers", "job")
 _JOB = ("input", "output", "preset")
@@ -182,21 +180,10 @@ def output_name(src: Path, codec: str | None) -> str:
     return src.stem + src.suffix
 
 
-def _file_digest(path: str) -> str:
-    h = hashlib.sha256()
-    try:
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
-    except OSError:
-        return "missing"
-    return h.hexdigest()
-
-
 def _fingerprint(settings: dict[str, Any]) -> str:
     doc = {k: (v if isinstance(v, int | float | str | None) else repr(v))
            for k, v in sorted(settings.items())}
-    doc["_files"] = {k: _file_digest(settings[k]) for k in (*_PATH_SETTINGS, "ocio_config")
+    doc["_files"] = {k: file_digest(settings[k]) for k in (*_PATH_SETTINGS, "ocio_config")
                      if k in settings and not settings[k].startswith("ocio://")}
     doc["_zbvideo"] = zbvideo.__version__
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
@@ -313,70 +300,3 @@ def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]
                               "OCIO config file or an ocio:// name")
         options["ocio_config"] = str(p)
     return {**merge_settings(explicit, preset), **options}
-
-
-class Manifest:
-    """The record of finished outputs in one output directory (JSON, written atomically).
-
-    Parameters
-    ----------
-    output_dir : Path
-        The batch's output directory (the manifest lives in it).
-    """
-
-    VERSION = 1
-
-    def __init__(self, output_dir: Path) -> None:
-        self.path = output_dir / MANIFEST_NAME
-        self.entries: dict[str, dict[str, Any]] = {}
-        try:
-            doc = json.loads(self.path.read_text(encoding="utf-8"))
-            if doc.get("version") == self.VERSION and isinstance(doc.get("outputs"), dict):
-                self.entries = doc["outputs"]
-        except (OSError, ValueError, AttributeError):
-            self.entries = {}  # missing or unreadable: everything is redone
-
-    @staticmethod
-    def input_identity(path: str) -> dict[str, int]:
-        """Size and modification time (ns) of an input."""
-        st = os.stat(path)
-        return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
-
-    def is_complete(self, task: Task) -> bool:
-        """True when the task's output is recorded, unchanged and verified on disk."""
-        e = self.entries.get(task.name)
-        if not e or e.get("input") != task.input or e.get("fingerprint") != task.fingerprint:
-            return False
-        try:
-            if e.get("input_identity") != self.input_identity(task.input):
-                return False
-            if os.path.getsize(task.output) != e.get("size"):
-                return False
-        except OSError:
-            return False
-        return _file_digest(task.output) == e.get("sha256")
-
-    def record(self, task: Task, result: dict[str, Any]) -> None:
-        """Record a finished output and write the manifest."""
-        self.entries[task.name] = {
-            "input": task.input,
-            "input_identity": self.input_identity(task.input),
-            "fingerprint": task.fingerprint,
-            "size": result["size"],
-            "sha256": result["sha256"],
-            "frames": result.get("frames"),
-            "frame_md5": result.get("frame_md5", []),
-        }
-        self.save()
-
-    def forget(self, task: Task) -> None:
-        """Drop a task's record (its output is about to be redone)."""
-        if self.entries.pop(task.name, None) is not None:
-            self.save()
-
-    def save(self) -> None:
-        """Write the manifest (temporary file beside it, then an atomic rename)."""
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(json.dumps({"version": self.VERSION, "outputs": self.entries},
-                                  indent=1, sort_keys=True), encoding="utf-8")
-        os.replace(tmp, self.path)

@@ -25,7 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--workers", type=int, metavar="N",
                    help="local worker processes (default: the job file's, or half the cores; "
                         "0 runs every input in this process)")
-    p.add_argument("--dry-run", action="store_true", help="show what would be done")
+    p.add_argument("--dry-run", action="store_true",
+                   help="show what would be done (creates and writes nothing)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace files found under output names that this batch did not write "
+                        "(by default such an input fails and the file is kept)")
     p.add_argument("--json", action="store_true", help="print one JSON summary on stdout")
     p.set_defaults(func=run)
 
@@ -52,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         executor = InlineExecutor()
     else:
         executor = LocalExecutor(args.workers or plan.workers)
-    summary = run_batch(plan, executor, dry_run=args.dry_run)
+    summary = run_batch(plan, executor, dry_run=args.dry_run, overwrite=args.overwrite)
     if args.json:
         print_json(summary)
     else:

@@ -18,7 +18,7 @@ import threading
 from collections.abc import Sequence
 
 import zbvideo
-from zbvideo.errors import ZbVideoError
+from zbvideo.errors import Terminated, ZbVideoError
 
 __all__ = ["build_parser", "main"]
 
@@ -52,12 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, unwound like Ctrl-C so temporary outputs are removed."""
-
-
 def _on_sigterm(signum: int, frame: object) -> None:
-    raise _Terminated
+    raise Terminated
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -74,8 +70,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"zbvideo: error: {exc}\n")
         return exc.exit_code
     except KeyboardInterrupt as exc:
-        sys.stderr.write("zbvideo: interrupted; nothing was written under the output name\n")
-        return 143 if isinstance(exc, _Terminated) else 130
+        # A batch says what it finished; a single job never leaves a partial output.
+        msg = getattr(exc, "message", None) or ("interrupted; nothing was written under the "
+                                                "output name")
+        sys.stderr.write(f"zbvideo: {msg}\n")
+        return 143 if isinstance(exc, Terminated) or getattr(exc, "terminated", False) else 130
     except BrokenPipeError:
         return 1
     finally:
