@@ -67,6 +67,9 @@ __all__ = [
 _SMOOTH_HALF_WIDTH = 12.0
 _SMOOTH_SAMPLES = 481
 
+#: Largest smoothing time constant (seconds): a day, far past any clip's need.
+MAX_SMOOTHING_S = 86400.0
+
 _TOP_KEYS = ("schema_version", "smoothing", "key")
 _KEY_KEYS = ("time", "frame", "lambda", "directions")
 
@@ -185,9 +188,10 @@ class Keyframes:
                               "supported (this version reads schema_version = 1)")
         smoothing = data.get("smoothing", 0.0)
         if isinstance(smoothing, bool) or not isinstance(smoothing, int | float) \
-                or not math.isfinite(smoothing) or smoothing < 0:
+                or not math.isfinite(smoothing) or not 0 <= smoothing <= MAX_SMOOTHING_S:
             raise ConfigError(f"{source}: smoothing = {smoothing!r} must be a number of seconds "
-                              "≥ 0 (the temporal smoothing time constant)")
+                              f"from 0 to {MAX_SMOOTHING_S:g} (the temporal smoothing time "
+                              "constant)")
         raw = data.get("key")
         if not isinstance(raw, list) or not raw:
             raise ConfigError(f"{source}: no keys: add at least one [[key]] table with a time "
