@@ -288,7 +288,7 @@ def test_full_disk_while_writing_the_manifest_is_one_line_and_leaves_no_temp(
     assert not list(out.iterdir())
 
 
-def test_full_disk_tmpfs_batch_fails_the_input_with_one_line_and_leaves_nothing(tmp_path: Path) -> None:
+def test_full_disk_tmpfs_fails_the_input_with_one_line_and_leaves_nothing(tmp_path: Path) -> None:
     out = tmp_path / "out"
     if not _mount_tmpfs(out, "size=256k"):
         pytest.skip("needs root and tmpfs mounts")
