@@ -16,8 +16,12 @@ services:
     <<: *zbvideo
     entrypoint: ["dask", "scheduler"]
     command: ["--host", "0.0.0.0", "--port", "8786"]
-    ports:
-      - "8786:8786"
+    # No ports are published: the workers and the batch client reach the scheduler inside
+    # the compose network. A Dask scheduler runs whatever its clients submit, so never
+    # publish 8786 on the host's interfaces without TLS. To watch the dashboard from this
+    # host only, uncomment:
+    # ports:
+    #   - "127.0.0.1:8787:8787"
 
   worker:
     <<: *zbvideo

@@ -326,3 +326,75 @@ def test_read_only_output_dir_is_one_line_exit_2(tmp_path: Path) -> None:
         assert "cannot create a file" in r.stderr and "writable" in r.stderr
     finally:
         _umount(out)
+
+
+@pytest.mark.parametrize(("address", "warns"), [
+    ("tcp://10.0.0.5:8786", True), ("tcp://example.org:8786", True), ("10.1.2.3:8786", True),
+    ("tcp://127.0.0.1:8786", False), ("tcp://localhost:8786", False),
+    ("tcp://[::1]:8786", False), ("tls://10.0.0.5:8786", False),
+])
+def test_plain_tcp_scheduler_beyond_loopback_warns(address: str, warns: bool) -> None:
+    from zbvideo.batch.executors import scheduler_warning
+
+    w = scheduler_warning(address)
+    assert (w is not None) == warns
+    if warns:
+        assert "run code on its workers" in w and "tls://" in w
+
+
+def test_tls_flags_are_checked_before_anything_runs(tmp_path: Path) -> None:
+    d = _shoot(tmp_path, n=1, frames=2, size=(32, 24))
+    for args, needle in [
+        (["--scheduler", "tls://127.0.0.1:1"], "needs certificates"),
+        (["--scheduler", "tcp://127.0.0.1:1", "--tls-cert", "c.pem"], "need a tls:// scheduler"),
+        (["--tls-ca-file", "ca.pem"], "go with --scheduler tls://"),
+        (["--scheduler", "tls://127.0.0.1:1", "--tls-ca-file", "nope.pem",
+          "--tls-cert", "nope.pem"], "--tls-ca-file nope.pem: no such file"),
+    ]:
+        r = subprocess.run([*ZBVIDEO, "batch", "jobs.toml", *args], cwd=d, capture_output=True,
+                           text=True, timeout=60, check=False)
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.count("\n") == 1 and needle in r.stderr, r.stderr
+    assert not (d / "out").exists()
+
+
+def _certificates(d: Path) -> dict[str, Path]:
+    """A CA and one certificate it signed (for scheduler, workers and client alike)."""
+    def ssl(*args: str) -> None:
+        subprocess.run(["openssl", *args], cwd=d, check=True, capture_output=True)
+
+    ssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.pem",
+        "-days", "2", "-subj", "/CN=zbvideo test CA")
+    ssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "node.key", "-out", "node.csr",
+        "-subj", "/CN=localhost")
+    ssl("x509", "-req", "-in", "node.csr", "-CA", "ca.pem", "-CAkey", "ca.key",
+        "-CAcreateserial", "-out", "node.pem", "-days", "2")
+    return {"ca": d / "ca.pem", "cert": d / "node.pem", "key": d / "node.key"}
+
+
+def test_batch_runs_on_a_tls_scheduler_with_certificates(tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    import shutil
+
+    if shutil.which("openssl") is None:
+        pytest.skip("needs the openssl command to make test certificates")
+    from distributed.security import Security
+
+    from zbvideo.batch import DaskExecutor
+    from zbvideo.batch.executors import dask_security
+
+    c = _certificates(tmp_path)
+    sec = Security(tls_ca_file=str(c["ca"]), tls_client_cert=str(c["cert"]),
+                   tls_client_key=str(c["key"]), tls_scheduler_cert=str(c["cert"]),
+                   tls_scheduler_key=str(c["key"]), tls_worker_cert=str(c["cert"]),
+                   tls_worker_key=str(c["key"]), require_encryption=True)
+    d = _shoot(tmp_path, n=1, frames=2, size=(32, 24))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  protocol="tls://", security=sec,
+                                  dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+        client_sec = dask_security(address, str(c["ca"]), str(c["cert"]), str(c["key"]))
+        s = run_batch(load_jobs(d / "jobs.toml"), DaskExecutor(address, client_sec))
+    assert s["executor"] == "dask" and s["done"] == 1
+    assert len(frame_checksums(d / "out" / "c0.mkv").md5s()) == 2

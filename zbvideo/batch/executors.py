@@ -25,7 +25,8 @@ from typing import Any, Protocol
 from zbvideo.batch.jobs import Task
 from zbvideo.errors import InvalidArgumentError, ZbVideoError
 
-__all__ = ["DaskExecutor", "Executor", "InlineExecutor", "LocalExecutor", "run_task"]
+__all__ = ["DaskExecutor", "Executor", "InlineExecutor", "LocalExecutor", "dask_security",
+           "run_task", "scheduler_warning"]
 
 
 def _sha256(path: str) -> str:
@@ -251,6 +252,62 @@ def _worker_main(task: Task, conn: Any, parent: int) -> None:
     conn.close()
 
 
+def scheduler_warning(address: str) -> str | None:
+    """A warning for a scheduler reached in the clear from beyond this machine, or None.
+
+    A Dask scheduler runs whatever its clients submit on its workers, so a plain
+    ``tcp://`` scheduler on a non-loopback address lets anyone who reaches that port run
+    code there; ``tls://`` with certificates (:class:`DaskExecutor`) does not.
+    """
+    scheme, _, rest = address.partition("://")
+    if not rest:
+        scheme, rest = "tcp", address
+    if scheme != "tcp":
+        return None
+    host = rest.rsplit(":", 1)[0].strip("[]") if ":" in rest else rest
+    if host in ("localhost", "") or host.startswith("127.") or host == "::1":
+        return None
+    return (f"the Dask scheduler {address} is reached over plain TCP: anyone who can reach that "
+            "port can run code on its workers; use tls:// with certificates (--tls-ca-file, "
+            "--tls-cert, --tls-key) across hosts, or keep it on a private network")
+
+
+def dask_security(address: str, ca_file: str | None = None, cert: str | None = None,
+                  key: str | None = None) -> Any:
+    """The ``distributed.Security`` for a scheduler address, or None for plain TCP.
+
+    Certificates come from the arguments, else from Dask's own configuration
+    (``distributed.comm.tls.ca-file``, ``.client.cert``, ``.client.key``, e.g. set by
+    ``DASK_DISTRIBUTED__COMM__TLS__CA_FILE``).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If certificates are given for a non-TLS address, a file is missing, or a
+        ``tls://`` address has no CA file and client certificate.
+    """
+    given = {"--tls-ca-file": ca_file, "--tls-cert": cert, "--tls-key": key}
+    if not address.startswith("tls://"):
+        named = [k for k, v in given.items() if v]
+        if named:
+            raise InvalidArgumentError(f"{', '.join(named)} need a tls:// scheduler address, "
+                                       f"not {address}")
+        return None
+    for flag, path in given.items():
+        if path and not os.path.isfile(path):
+            raise InvalidArgumentError(f"{flag} {path}: no such file")
+    from distributed.security import Security
+
+    sec = Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key,
+                   require_encryption=True) if any(given.values()) else Security()
+    if not sec.tls_ca_file or not sec.tls_client_cert:
+        raise InvalidArgumentError(
+            f"{address} needs certificates: pass --tls-ca-file CA.pem and --tls-cert CERT.pem "
+            "(and --tls-key KEY.pem unless the key is in the certificate file), or set them "
+            "in Dask's configuration (distributed.comm.tls)")
+    return sec
+
+
 class DaskExecutor:
     """Tasks on a Dask distributed cluster (``pip install zbvideo[dask]``).
 
@@ -262,19 +319,21 @@ class DaskExecutor:
     Parameters
     ----------
     address : str
-        Scheduler address, e.g. ``tcp://10.0.0.5:8786``.
+        Scheduler address, e.g. ``tcp://127.0.0.1:8786`` or ``tls://10.0.0.5:8786``.
+    security : distributed.Security, optional
+        TLS certificates for a ``tls://`` address (see :func:`dask_security`).
     """
 
     name = "dask"
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, security: Any = None) -> None:
         try:
             from distributed import Client
         except ImportError:
             raise InvalidArgumentError(
                 "--scheduler needs dask.distributed: pip install 'zbvideo[dask]'") from None
         try:
-            self.client = Client(address, timeout="10s")
+            self.client = Client(address, timeout="10s", security=security)
         except (OSError, TimeoutError, ValueError) as exc:
             raise InvalidArgumentError(
                 f"cannot reach the Dask scheduler at {address} ({exc}); start one with "

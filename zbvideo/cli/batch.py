@@ -20,8 +20,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                     "those still complete and redoes the rest.")
     p.add_argument("jobs", metavar="JOBS.toml", help="the job file")
     p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on a Dask distributed cluster (tcp://HOST:PORT) instead of "
-                        "local processes")
+                   help="run on a Dask distributed cluster (tls://HOST:PORT with certificates, "
+                        "or tcp://127.0.0.1:PORT) instead of local processes")
+    p.add_argument("--tls-ca-file", metavar="CA.pem",
+                   help="with a tls:// scheduler: the certificate authority that signed the "
+                        "scheduler's certificate")
+    p.add_argument("--tls-cert", metavar="CERT.pem",
+                   help="with a tls:// scheduler: this client's certificate")
+    p.add_argument("--tls-key", metavar="KEY.pem",
+                   help="with a tls:// scheduler: this client's private key (if not in CERT)")
     p.add_argument("--workers", type=int, metavar="N",
                    help="local worker processes (default: the job file's, or half the cores; "
                         "0 runs every input in this process)")
@@ -44,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
         load_jobs,
         run_batch,
     )
+    from zbvideo.batch.executors import dask_security, scheduler_warning
     from zbvideo.errors import InvalidArgumentError
 
     if args.workers is not None and args.workers < 0:
@@ -51,7 +59,14 @@ def run(args: argparse.Namespace) -> int:
     plan = load_jobs(args.jobs)
     executor: Executor
     if args.scheduler:
-        executor = DaskExecutor(args.scheduler)
+        security = dask_security(args.scheduler, args.tls_ca_file, args.tls_cert, args.tls_key)
+        warning = scheduler_warning(args.scheduler)
+        if warning:
+            sys.stderr.write(f"zbvideo: warning: {warning}\n")
+        executor = DaskExecutor(args.scheduler, security)
+    elif args.tls_ca_file or args.tls_cert or args.tls_key:
+        raise InvalidArgumentError("--tls-ca-file, --tls-cert and --tls-key go with "
+                                   "--scheduler tls://HOST:PORT")
     elif args.workers == 0:
         executor = InlineExecutor()
     else:
