@@ -635,7 +635,7 @@ class _Job:
             for item in self.source.packets_and_frames(
                     copy_idx, self.opts.on_corrupt, stop,
                     on_skip=lambda i, p: self.skipped.append((i, p)),
-                    on_truncated=self._warn):
+                    on_warning=self._warn):
                 t_out = now()
                 clock.busy += t_out - t_busy
                 if not _put(q, item, stop):

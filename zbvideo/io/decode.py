@@ -20,11 +20,20 @@ the file, the frame index and its pts; with policy ``"skip"`` such frames are
 dropped and counted, and the other frames keep their pts. A video that ends
 before the length its file states (truncated) is an error under ``"abort"``
 and a warning under ``"skip"``.
+
+Damage that FFmpeg only logs is damage too: while decoding, libav's error-level
+messages are captured (none reach the terminal). The demuxer skipping damaged data
+(a broken Matroska cluster: the packets after it simply follow) stops the job under
+``"abort"``; under ``"skip"`` the frames its pts gap says were lost are counted. A
+decoder's report (an FFV1 slice CRC mismatch: the frame is still returned) stops the
+job, or drops the frame whose time the message cites; a report that names no frame is
+left to the decoder's concealment and said in one warning.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 from collections.abc import Callable, Iterator
@@ -61,6 +70,53 @@ def probe_chroma_location(path: Path, stream_index: int) -> str | None:
     except (OSError, subprocess.SubprocessError, ValueError, IndexError):
         return None
     return loc if loc in CHROMA_LOCATIONS[1:] else None
+
+
+class _LibavDamage:
+    """Error-level messages that FFmpeg's demuxer and decoder log while a file is read.
+
+    Some damage is only ever logged: a Matroska demuxer that skips a broken cluster ("0x00
+    at pos N invalid as first byte of an EBML number") then returns the packets after it,
+    an FFV1 decoder whose slice CRC fails ("slice CRC mismatch") still returns the frame.
+    While active, libav's log level is ERROR and every message is captured (so none
+    reaches the terminal); :meth:`take` returns what the demuxer (``format_name``) and
+    decoder (``codec_name``) reported since the last call. Frame-threaded decoders log a
+    frame's damage before they hand the frame back, so a decoder message marks the next
+    frame returned.
+    """
+
+    def __init__(self, format_name: str, codec_name: str) -> None:
+        import av.logging
+
+        self._av = av.logging
+        self._sources = {format_name: "demuxer", codec_name: "decoder"}
+        self._seen = 0
+
+    def __enter__(self) -> _LibavDamage:
+        self._level = self._av.get_level()
+        self._av.set_level(self._av.ERROR)
+        self._capture = self._av.Capture(local=False)
+        self.logs = self._capture.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._capture.__exit__(None, None, None)
+        self._av.set_level(self._level)
+
+    def take(self) -> dict[str, str]:
+        """The new messages since the last call, joined per source: ``"demuxer"`` and
+        ``"decoder"`` (a key is present only when that source said something)."""
+        new = self.logs[self._seen:]
+        self._seen += len(new)
+        said: dict[str, list[str]] = {}
+        for level, name, msg in new:
+            source = self._sources.get(name)
+            if source is not None and level <= self._av.ERROR:
+                said.setdefault(source, []).append(" ".join(msg.split()))
+        return {k: " ".join(v) for k, v in said.items()}
+
+
+_AT_SECONDS = re.compile(r"\bat (\d+(?:\.\d+)?) seconds\b")
 
 
 @dataclass
@@ -125,7 +181,7 @@ class VideoSource:
         on_corrupt: str = "abort",
         stop: Callable[[], bool] = lambda: False,
         on_skip: Callable[[int, int | None], None] | None = None,
-        on_truncated: Callable[[str], None] | None = None,
+        on_warning: Callable[[str], None] | None = None,
     ) -> Iterator[tuple[str, Any]]:
         """Demux and decode, yielding ``("frame", VideoFrame)`` and ``("packet", Packet)``.
 
@@ -139,10 +195,10 @@ class VideoSource:
             Polled between packets; demuxing ends when it returns True.
         on_skip : callable, optional
             Called with ``(frame_index, pts)`` for each frame skipped.
-        on_truncated : callable, optional
+        on_warning : callable, optional
             With policy ``"skip"``, called with a message when the video ends
-            before the length the file states (with ``"abort"`` that is a
-            DecodeError).
+            before the length the file states, or when the decoder reported damage it
+            concealed (with ``"abort"`` both are a DecodeError).
 
         Raises
         ------
@@ -156,15 +212,33 @@ class VideoSource:
         n = 0
         last_pts: int | None = None
         last_dur = 0
+        last_packet: int | None = None  # pts of the last video packet demuxed
+        packet_dur = 0
+        pending: dict[int | None, str] = {}  # pts the decoder logged damage for -> message
+        concealed: list[tuple[int | None, str]] = []  # damage logged without a frame named
 
         def where() -> str:
             t = "" if last_pts is None else f", after pts {last_pts} ({self._seconds(last_pts)} s)"
             return f"{self.path}: frame {n}{t}"
 
+        dropped: set[int] = set()  # pts of frames already counted as skipped
+
+        def skip(pts: int | None, damage: str) -> None:
+            nonlocal n
+            if on_corrupt != "skip":
+                raise DecodeError(f"{where()}: {damage}")
+            if pts is not None:
+                dropped.add(pts)
+            if on_skip is not None:
+                on_skip(n, pts)
+            n += 1
+
         def check(frame: Any) -> bool:
-            nonlocal n, last_pts, last_dur
+            nonlocal last_pts, last_dur, n
             damage = None
-            if (frame.pts is not None and last_pts is not None and frame.pts <= last_pts):
+            if frame.pts in pending:
+                damage = pending.pop(frame.pts)
+            elif (frame.pts is not None and last_pts is not None and frame.pts <= last_pts):
                 # After damage the decoder can hand back frames out of order; the
                 # encoder and muxer need increasing pts, so such a frame is damage too.
                 damage = (f"the decoder returned pts {frame.pts}, not after the previous "
@@ -174,53 +248,110 @@ class VideoSource:
                 damage = (f"the decoder flagged the frame as corrupt (pts {frame.pts}); the file "
                           "is damaged (pass --on-corrupt skip to drop damaged frames)")
             if damage is not None:
-                if on_corrupt != "skip":
-                    raise DecodeError(f"{where()}: {damage}")
-                if on_skip is not None:
-                    on_skip(n, frame.pts)
-                n += 1
+                skip(frame.pts, damage)
                 return False
             n += 1
             last_pts = frame.pts
             last_dur = frame.duration or 0
             return True
 
+        def demuxer_skipped(packet: Any, said: str) -> None:
+            """The demuxer skipped damaged data before this packet: abort, or count the
+            frames its gap in pts says were lost (at least one) and go on."""
+            at = "" if packet.pts is None else f" before pts {packet.pts}"
+            damage = (f"the demuxer skipped damaged data{at} ({said}); frames are missing "
+                      "(pass --on-corrupt skip to keep the rest)")
+            gap = 1
+            if last_packet is not None and packet.pts is not None and packet_dur > 0:
+                gap = max(1, round((packet.pts - last_packet) / packet_dur) - 1)
+            for _ in range(gap):
+                skip(None, damage)
+
+        def taken(said: dict[str, str], packet: Any) -> None:
+            """Damage the decoder logged while decoding about ``packet`` (frame-threaded
+            decoders log late: the packet is approximate). Under "abort" it stops the job.
+            Under "skip" a message that cites its frame's time (FFV1: "slice CRC mismatch
+            ... at 0.48 seconds") drops that frame; others leave the frames as the
+            decoder concealed them, and are reported once at the end."""
+            msg = said.get("decoder")
+            if not msg:
+                return
+            pts = None if packet is None else packet.pts
+            cited = _AT_SECONDS.search(msg)
+            if cited is not None and self.time_base:
+                pts = round(Fraction(cited.group(1)) / self.time_base
+                            + (self.stream.start_time or 0))
+            at = "" if pts is None else f" (packet pts {pts}, {self._seconds(pts)} s)"
+            damage = (f"cannot decode{at}: {msg}; the file is damaged (pass --on-corrupt skip "
+                      "to drop damaged frames)")
+            if on_corrupt != "skip":
+                raise DecodeError(f"{where()}: {damage}")
+            if cited is not None:
+                if pts not in dropped:
+                    pending[pts] = damage
+            else:
+                concealed.append((pts, msg))
+
+        def decode(packet: Any) -> list[Any]:
+            try:
+                return self.stream.decode(packet)
+            except av.error.EOFError:
+                return []
+            except av.error.FFmpegError as exc:
+                damage.take()  # the error says it
+                at = "" if packet is None or packet.pts is None else (
+                    f" (packet pts {packet.pts}, {self._seconds(packet.pts)} s)")
+                skip(None if packet is None else packet.pts,
+                     f"cannot decode{at}: {exc.strerror or exc}; the file is damaged (pass "
+                     "--on-corrupt skip to drop damaged frames)")
+                return []
+
+        fmt_name = getattr(self.container.format, "name", "") or ""
+        prev: Any = None  # the last video packet sent to the decoder
         try:
-            for packet in self.container.demux(streams):
-                if stop():
-                    return
-                if packet.stream.index == vidx:
-                    try:
-                        frames = self.stream.decode(packet)
-                    except av.error.FFmpegError as exc:
-                        if on_corrupt == "skip" and packet.size:
-                            if on_skip is not None:
-                                on_skip(n, packet.pts)
-                            continue
-                        at = "" if packet.pts is None else (
-                            f" (packet pts {packet.pts}, {self._seconds(packet.pts)} s)")
-                        raise DecodeError(f"{where()}: cannot decode{at}: {exc.strerror or exc}; "
-                                          "the file is damaged (pass --on-corrupt skip to drop "
-                                          "damaged frames)") from None
+            with _LibavDamage(fmt_name, self.stream.codec_context.name) as damage:
+                for packet in self.container.demux(streams):
+                    if stop():
+                        return
+                    said = damage.take()
+                    # Logged since the last decode call returned: about the packet sent then.
+                    taken(said, prev)
+                    if packet.stream.index != vidx:
+                        if packet.size and packet.dts is not None:
+                            yield "packet", packet
+                        continue
+                    if said.get("demuxer") and packet.size:
+                        demuxer_skipped(packet, said["demuxer"])
+                    if packet.pts is not None and packet.size:
+                        last_packet, packet_dur = packet.pts, packet.duration or packet_dur
+                    frames = decode(packet)
+                    taken(damage.take(), packet)
+                    prev = packet
                     for frame in frames:
                         if check(frame):
                             yield "frame", frame
-                elif packet.size and packet.dts is not None:
-                    yield "packet", packet
-            if stop():
-                return
-            try:  # PyAV's demux ends with a flush packet; this is a safety net
-                rest = self.stream.decode(None)
-            except av.error.EOFError:
-                rest = []
-            for frame in rest:
-                if check(frame):
-                    yield "frame", frame
+                if stop():
+                    return
+                # PyAV's demux ends with a flush packet; this is a safety net.
+                taken(damage.take(), prev)
+                frames = decode(None)
+                taken(damage.take(), prev)
+                for frame in frames:
+                    if check(frame):
+                        yield "frame", frame
+                for pts, msg in pending.items():  # logged, but the frame never came
+                    skip(pts, msg)
+            if concealed and on_warning is not None:
+                pts, msg = concealed[0]
+                near = "" if pts is None else f" near pts {pts} ({self._seconds(pts)} s)"
+                more = f" and {len(concealed) - 1} more time(s)" if len(concealed) > 1 else ""
+                on_warning(f"{self.path}: the decoder reported damage{near} ({msg}){more}; "
+                           "frames there were kept as the decoder concealed them")
             short = self._truncation(n, last_pts, last_dur)
             if short is not None:
                 if on_corrupt == "skip":
-                    if on_truncated is not None:
-                        on_truncated(short)
+                    if on_warning is not None:
+                        on_warning(short)
                 else:
                     raise DecodeError(f"{short} (pass --on-corrupt skip to keep what decodes)")
         except DecodeError:
