@@ -120,7 +120,7 @@ def correct_video(src: str | Path, dst: str | Path | None, correction: Correctio
         if out_path is None:
             job.run(None)
         else:
-            with atomic_output(out_path) as tmp:
+            with atomic_output(out_path, replace=opts.overwrite) as tmp:
                 job.run(tmp)
         seconds = time.perf_counter() - t0
         summary = job.summary()
@@ -380,7 +380,7 @@ class _Job:
             for item in self.source.packets_and_frames(
                     copy_idx, self.opts.on_corrupt, stop,
                     on_skip=lambda i, p: self.skipped.append((i, p)),
-                    on_truncated=self._warn):
+                    on_warning=self._warn):
                 t_out = now()
                 clock.busy += t_out - t_busy
                 if not put(q, item, stop):

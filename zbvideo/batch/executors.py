@@ -8,20 +8,25 @@ Executors map it over tasks and yield ``(task, result)`` as tasks finish.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from multiprocessing import connection as mp_connection
 from pathlib import Path
 from typing import Any, Protocol
 
 from zbvideo.batch.jobs import Task
 from zbvideo.errors import InvalidArgumentError, ZbVideoError
 
-__all__ = ["DaskExecutor", "Executor", "InlineExecutor", "LocalExecutor", "run_task"]
+__all__ = ["DaskExecutor", "Executor", "InlineExecutor", "LocalExecutor", "dask_security",
+           "run_task", "scheduler_warning"]
 
 
 def _sha256(path: str) -> str:
@@ -97,7 +102,13 @@ class InlineExecutor:
 
 
 class LocalExecutor:
-    """A pool of worker processes on this machine.
+    """Worker processes on this machine, one fresh (spawned) process per task.
+
+    A process per task isolates the tasks: a worker that dies (killed, out of memory)
+    fails only its own task, and each correction starts with clean memory. Workers watch
+    their parent and stop (removing their temporary output) when it dies, even by
+    ``kill -9``. When the run is interrupted (Ctrl-C, SIGTERM, or the caller closing the
+    iterator) queued tasks never start and running workers are stopped the same way.
 
     Parameters
     ----------
@@ -113,21 +124,163 @@ class LocalExecutor:
         self.workers = workers or max(1, min(4, cpus // 2))
 
     def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
-        """Run tasks in fresh (spawned) processes; a dead worker fails its tasks only."""
-        if not tasks:
-            return
+        """Run tasks, at most :attr:`workers` at once; yield each with its result."""
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)),
-                                 mp_context=ctx) as pool:
-            futures = {pool.submit(run_task, t): t for t in tasks}
-            for fut in as_completed(futures):
-                task = futures[fut]
-                try:
-                    yield task, fut.result()
-                except BrokenProcessPool:
-                    yield task, {"status": "failed", "error": (
-                        f"{task.input}: the worker process died (killed?) before finishing; "
-                        "rerun the batch to redo it")}
+        queued = list(reversed(tasks))
+        running: dict[Any, _Worker] = {}  # by the result pipe's receiving end
+        try:
+            while queued or running:
+                while queued and len(running) < self.workers:
+                    w = _Worker.start(ctx, queued.pop())
+                    running[w.conn] = w
+                ready = mp_connection.wait([*running, *(w.proc.sentinel for w in running.values())])
+                for w in list(running.values()):
+                    if w.conn not in ready and w.proc.sentinel not in ready:
+                        continue
+                    if w.result is None:
+                        with contextlib.suppress(EOFError, OSError):
+                            if w.conn.poll():
+                                w.result = w.conn.recv()
+                    if w.result is None and w.proc.is_alive():
+                        continue  # its pipe closed first; the exit follows
+                    w.proc.join()
+                    del running[w.conn]
+                    w.conn.close()
+                    yield w.task, w.outcome()
+        finally:
+            _stop_workers(list(running.values()))
+
+
+#: Seconds a stopped worker has to remove its temporary output before it is killed.
+_STOP_GRACE_S = 10.0
+
+
+@dataclass
+class _Worker:
+    """One task's worker process and the pipe its result comes back on."""
+
+    task: Task
+    proc: Any
+    conn: Any
+    result: dict[str, Any] | None = None
+
+    @classmethod
+    def start(cls, ctx: Any, task: Task) -> _Worker:
+        recv, send = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_worker_main, args=(task, send, os.getpid()),
+                           name=f"zbvideo-{task.name}")
+        proc.start()
+        send.close()
+        return cls(task, proc, recv)
+
+    def outcome(self) -> dict[str, Any]:
+        """The task's result, or a failure naming how its worker ended."""
+        if self.result is not None:
+            return self.result
+        code = self.proc.exitcode
+        how = (f"was killed by signal {-code}" if code is not None and code < 0
+               else f"exited with status {code}")
+        return {"status": "failed", "error": (
+            f"{self.task.input}: the worker process {how} before finishing; rerun the batch "
+            "to redo it")}
+
+
+def _stop_workers(workers: list[_Worker]) -> None:
+    """SIGTERM each running worker, give it time to clean up, then kill what is left."""
+    for w in workers:
+        with contextlib.suppress(OSError, ValueError):
+            w.proc.terminate()
+    deadline = time.monotonic() + _STOP_GRACE_S
+    for w in workers:
+        w.proc.join(max(0.0, deadline - time.monotonic()))
+        if w.proc.is_alive():
+            w.proc.kill()
+            w.proc.join()
+        w.conn.close()
+
+
+class _Stopped(KeyboardInterrupt):
+    """SIGTERM (or the parent's death) in a worker, unwound so its temporary file goes."""
+
+
+def _raise_stopped(signum: int, frame: object) -> None:
+    raise _Stopped
+
+
+def _watch_parent(parent: int) -> None:
+    """Stop this worker when its parent process is gone (reparented: ``kill -9``)."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _worker_main(task: Task, conn: Any, parent: int) -> None:
+    """Body of a worker process: run one task and send its result to the parent."""
+    signal.signal(signal.SIGTERM, _raise_stopped)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+    try:
+        result = run_task(task)
+    except KeyboardInterrupt:
+        sys.exit(130)  # Ctrl-C or stopped: the temporary output is already removed
+    with contextlib.suppress(OSError):
+        conn.send(result)
+    conn.close()
+
+
+def scheduler_warning(address: str) -> str | None:
+    """A warning for a scheduler reached in the clear from beyond this machine, or None.
+
+    A Dask scheduler runs whatever its clients submit on its workers, so a plain
+    ``tcp://`` scheduler on a non-loopback address lets anyone who reaches that port run
+    code there; ``tls://`` with certificates (:class:`DaskExecutor`) does not.
+    """
+    scheme, _, rest = address.partition("://")
+    if not rest:
+        scheme, rest = "tcp", address
+    if scheme != "tcp":
+        return None
+    host = rest.rsplit(":", 1)[0].strip("[]") if ":" in rest else rest
+    if host in ("localhost", "") or host.startswith("127.") or host == "::1":
+        return None
+    return (f"the Dask scheduler {address} is reached over plain TCP: anyone who can reach that "
+            "port can run code on its workers; use tls:// with certificates (--tls-ca-file, "
+            "--tls-cert, --tls-key) across hosts, or keep it on a private network")
+
+
+def dask_security(address: str, ca_file: str | None = None, cert: str | None = None,
+                  key: str | None = None) -> Any:
+    """The ``distributed.Security`` for a scheduler address, or None for plain TCP.
+
+    Certificates come from the arguments, else from Dask's own configuration
+    (``distributed.comm.tls.ca-file``, ``.client.cert``, ``.client.key``, e.g. set by
+    ``DASK_DISTRIBUTED__COMM__TLS__CA_FILE``).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If certificates are given for a non-TLS address, a file is missing, or a
+        ``tls://`` address has no CA file and client certificate.
+    """
+    given = {"--tls-ca-file": ca_file, "--tls-cert": cert, "--tls-key": key}
+    if not address.startswith("tls://"):
+        named = [k for k, v in given.items() if v]
+        if named:
+            raise InvalidArgumentError(f"{', '.join(named)} need a tls:// scheduler address, "
+                                       f"not {address}")
+        return None
+    for flag, path in given.items():
+        if path and not os.path.isfile(path):
+            raise InvalidArgumentError(f"{flag} {path}: no such file")
+    from distributed.security import Security
+
+    sec = Security(tls_ca_file=ca_file, tls_client_cert=cert, tls_client_key=key,
+                   require_encryption=True) if any(given.values()) else Security()
+    if not sec.tls_ca_file or not sec.tls_client_cert:
+        raise InvalidArgumentError(
+            f"{address} needs certificates: pass --tls-ca-file CA.pem and --tls-cert CERT.pem "
+            "(and --tls-key KEY.pem unless the key is in the certificate file), or set them "
+            "in Dask's configuration (distributed.comm.tls)")
+    return sec
 
 
 class DaskExecutor:
@@ -141,19 +294,21 @@ class DaskExecutor:
     Parameters
     ----------
     address : str
-        Scheduler address, e.g. ``tcp://10.0.0.5:8786``.
+        Scheduler address, e.g. ``tcp://127.0.0.1:8786`` or ``tls://10.0.0.5:8786``.
+    security : distributed.Security, optional
+        TLS certificates for a ``tls://`` address (see :func:`dask_security`).
     """
 
     name = "dask"
 
-    def __init__(self, address: str) -> None:
+    def __init__(self, address: str, security: Any = None) -> None:
         try:
             from distributed import Client
         except ImportError:
             raise InvalidArgumentError(
                 "--scheduler needs dask.distributed: pip install 'zbvideo[dask]'") from None
         try:
-            self.client = Client(address, timeout="10s")
+            self.client = Client(address, timeout="10s", security=security)
         except (OSError, TimeoutError, ValueError) as exc:
             raise InvalidArgumentError(
                 f"cannot reach the Dask scheduler at {address} ({exc}); start one with "
@@ -164,6 +319,7 @@ class DaskExecutor:
         """Submit every task; yield results as they complete."""
         from distributed import as_completed as dask_completed
 
+        futures: list[Any] = []
         try:
             futures = [self.client.submit(run_task, t, key=f"zbvideo-{t.name}-{t.fingerprint[:12]}"
                                           f"-{os.getpid()}-{i}", pure=False)
@@ -178,4 +334,8 @@ class DaskExecutor:
                         f"{task.input}: the Dask task failed ({type(exc).__name__}: {exc}); "
                         "rerun the batch to redo it")}
         finally:
+            # Interrupted: queued tasks must not start (a running one cannot be stopped
+            # from here; see run_batch's report).
+            with contextlib.suppress(Exception):
+                self.client.cancel([f for f in futures if not f.done()])
             self.client.close()
