@@ -11,8 +11,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from zbvideo.synth import Render, Scene, Wall, default_scene
+
+# CI runs the property tests on a fixed sequence of examples (the same every run, so a
+# submission's result does not depend on luck); local runs keep exploring at random,
+# which is how new edge cases are found (then fixed and kept as explicit tests).
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 #: The command as users run it (``python -m zbvideo`` of the installed package).
 ZBVIDEO = [sys.executable, "-m", "zbvideo"]

@@ -276,3 +276,12 @@ def test_optimal_profile_for_a_picture() -> None:
     assert prof.rho(np.array([R]))[0] == pytest.approx(1.0, abs=1e-14)
     _, f_eq1 = eq1_minimax(0.5, R)
     assert prof.sup(0.5)[0] < f_eq1
+
+
+def test_profile_inverse_at_the_boundary_radius() -> None:
+    # Hypothesis found ρ(R) computed one ulp above 1 (λ = 0, R = 2.3125): still r = R.
+    prof = RadialProfile(2.3125, 0.0, (0.0, 0.0))
+    rho = prof.rho(np.array([2.3125]))
+    assert rho[0] > 1.0
+    assert prof.inverse(rho)[0] == pytest.approx(2.3125, rel=1e-12)
+    assert np.isnan(prof.inverse(np.array([1.0 + 1e-9]))[0])

@@ -189,7 +189,10 @@ def test_newton_iterations_are_few(monkeypatch: pytest.MonkeyPatch) -> None:
 
 fovs = st.floats(1.0, 179.9)
 lams_st = st.one_of(st.sampled_from(HARD_LAMBDAS), st.floats(0.0, 1.0))
-fractions = st.floats(0.0, 1.05)
+# Radii as fractions of R. Subnormal floats (below 2.2e-308) are left out: there ρ ≈ r/(2T)
+# underflows to 0, so no float arithmetic keeps ρ strictly increasing, and no picture has
+# such radii (hypothesis found ρ(5e-324) == ρ(0)).
+fractions = st.floats(0.0, 1.05, allow_subnormal=False)
 
 
 @settings(max_examples=300, deadline=None)
@@ -341,3 +344,10 @@ def test_field_fig7c_and_parse() -> None:
 def test_field_parse_errors(text: str, msg: str) -> None:
     with pytest.raises(InvalidArgumentError, match=msg):
         LambdaField.parse(text)
+
+
+def test_rho_of_r_strictly_increasing_at_the_smallest_normal_radii() -> None:
+    # The domain edge of the property test above, kept as an explicit case.
+    tiny, R = np.finfo(np.float64).tiny, 0.5108320120794216
+    for lam in (0.0, 0.5, 1.0):
+        assert 0.0 < rho_of_r(tiny, lam, R) < rho_of_r(2 * tiny, lam, R)
