@@ -14,6 +14,13 @@ Three comparisons on the same generated clips (every figure is the median of
     goal: zbvideo ≥ 2 × faster.
 (c) Peak resident memory of the two commands of (b) (``ru_maxrss`` of each child,
     from ``os.wait4``); goal: zbvideo ≤ 600 MB.
+(d) 1080p, λ = 0 with the default cubic kernel on both sides: ``--null`` against
+    v360 ``interp=cubic``, and end to end with the same libx264 encode (crf 20,
+    veryfast) against ffmpeg + v360 + libx264, and against the floor (ffmpeg
+    transcoding zbvideo's own output).
+
+Every v360 filter gives ``w``/``h`` (:func:`v360_filter`): the baseline writes a picture of
+zbvideo's size (``tests/test_bench_baselines.py`` pins size, frame count and picture).
 
 Wall time is measured around the whole child process (interpreter start and
 imports included for zbvideo, as a user sees it).
@@ -127,6 +134,20 @@ def v360_fovs(width: int, height: int, hfov: float) -> dict[str, float]:
     return {"ih_fov": hfov, "iv_fov": iv, "h_fov": h, "v_fov": v}
 
 
+def v360_filter(width: int, height: int, hfov: float, interp: str) -> str:
+    """The v360 filter doing the work of ``zbvideo correct --hfov HFOV --lambda 0`` (corner
+    framing) on a ``width`` × ``height`` picture, with v360's kernel ``interp`` (``line``
+    for zbvideo's linear, ``cubic`` for its cubic).
+
+    ``w``/``h`` are given: without them v360 sizes an ``sg`` output by its own rule
+    (3840×2160 in → 3840×4320 out, twice zbvideo's pixels), which is not the same work.
+    ``tests/test_bench_baselines.py`` checks the frame size, frame count and picture.
+    """
+    fov = v360_fovs(width, height, hfov)
+    return ("v360=input=flat:output=sg:" + ":".join(f"{k}={val:.6f}" for k, val in fov.items())
+            + f":w={width}:h={height}:interp={interp}")
+
+
 def summarise(runs: list[Run]) -> dict[str, float]:
     """Median, min and max of wall time, CPU time and RSS."""
     t = [r.seconds for r in runs]
@@ -153,9 +174,9 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
         if part in parts and not path.exists():
             subprocess.run([sys.executable, __file__, "--make-clip", str(path), str(w), str(h),
                             str(n)], check=True)
-    fov = v360_fovs(3840, 2160, HFOV)
-    v360 = ("v360=input=flat:output=sg:"
-            + ":".join(f"{k}={val:.6f}" for k, val in fov.items()) + ":interp=line")
+    v360 = v360_filter(3840, 2160, HFOV, "line")
+    v360_hd = v360_filter(1920, 1080, HFOV, "cubic")
+    x264 = ["-c:v", "libx264", "-crf", "20", "-preset", "veryfast"]
     cmds = {
         "startup_zbvideo": [*zb, "--version"],
         "a_zbvideo": [*zb, "correct", str(hd), "-o", str(work / "out_zb.mp4"), "--overwrite",
@@ -181,8 +202,22 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
                      "null", "-"],
         # The decode both sides of (b) pay: ffmpeg decoding the 4K clip, nothing else.
         "b_decode": [ffmpeg, "-nostdin", "-v", "error", "-i", str(uhd), "-f", "null", "-"],
+        # (d) 1080p, the same correction (λ = 0, cubic, corner framing) on both sides.
+        "d_zbvideo_null": [*zb, "correct", str(hd), "--null", "--hfov", str(HFOV), "--lambda",
+                           "0", "--quiet"],
+        "d_ffmpeg_null": [ffmpeg, "-nostdin", "-v", "error", "-i", str(hd), "-vf", v360_hd,
+                          "-f", "null", "-"],
+        "d_zbvideo_x264": [*zb, "correct", str(hd), "-o", str(work / "out_zb_l0.mp4"),
+                           "--overwrite", "--hfov", str(HFOV), "--lambda", "0", "--codec",
+                           "libx264", "--crf", "20", "--encoder-preset", "veryfast", "--quiet"],
+        "d_ffmpeg_x264": [ffmpeg, "-nostdin", "-v", "error", "-y", "-i", str(hd), "-vf",
+                          v360_hd, *x264, str(work / "out_ff_v360.mp4")],
+        # The floor of (d): ffmpeg transcoding zbvideo's own output, no remap.
+        "d_floor": [ffmpeg, "-nostdin", "-v", "error", "-y", "-i", str(work / "out_zb_l0.mp4"),
+                    *x264, str(work / "out_floor_l0.mp4")],
     }
-    cmds = {k: v for k, v in cmds.items() if k.startswith("startup") or k[0] in parts}
+    cmds = {k: v for k, v in cmds.items() if k.startswith("startup") or k[0] in parts
+            or (k[0] == "d" and "a" in parts)}
     runs: dict[str, list[Run]] = {k: [] for k in cmds}
     for _ in range(args.reps):  # interleaved, so drifting machine load hits both alike
         for name, cmd in cmds.items():
@@ -197,13 +232,28 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
         "ratio_a_linear_over_ffmpeg": _ratio(res, "a_zbvideo_linear", "a_ffmpeg"),
         "ratio_a_floor_over_ffmpeg": _ratio(res, "a_floor", "a_ffmpeg"),
         "speedup_b_ffmpeg_over_zbvideo": _ratio(res, "b_ffmpeg", "b_zbvideo"),
+        "speedup_d_null_ffmpeg_over_zbvideo": _ratio(res, "d_ffmpeg_null", "d_zbvideo_null"),
+        "ratio_d_x264_zbvideo_over_ffmpeg_v360": _ratio(res, "d_zbvideo_x264", "d_ffmpeg_x264"),
+        "ratio_d_x264_zbvideo_over_floor": _ratio(res, "d_zbvideo_x264", "d_floor"),
+        "output_sizes": {k: _frame_size(work / f) for k, f in (
+            ("d_zbvideo_x264", "out_zb_l0.mp4"), ("d_ffmpeg_x264", "out_ff_v360.mp4"))
+            if (work / f).exists()},
         "frames": {"1080p": args.frames_1080, "4k": args.frames_4k},
         "v360": v360,
+        "v360_hd": v360_hd,
         "commands": {k: " ".join(Path(c).name if i == 0 else c for i, c in enumerate(v))
                      for k, v in cmds.items()},
         "machine": machine(),
         "reps": args.reps,
     }
+
+
+def _frame_size(path: Path) -> list[int]:
+    """``[width, height, frames]`` of a written clip (to check both sides made the same)."""
+    with av.open(str(path)) as c:
+        st = c.streams.video[0]
+        n = sum(1 for _ in c.decode(st))
+        return [st.codec_context.width, st.codec_context.height, n]
 
 
 def _ratio(res: dict[str, dict[str, float]], num: str, den: str) -> list[float] | None:
@@ -260,6 +310,12 @@ def markdown(r: dict[str, object]) -> str:
         row(f"(b) zbvideo correct 4K --null --interp linear, {fr['4k']} frames", "b_zbvideo"),
         row("(b) ffmpeg -vf v360=flat→sg interp=line -f null", "b_ffmpeg"),
         row("(b, shared) ffmpeg decode only, -f null", "b_decode"),
+        row(f"(d) zbvideo correct 1080p --null, λ = 0, cubic, {fr['1080p']} frames",
+            "d_zbvideo_null"),
+        row("(d) ffmpeg -vf v360=flat→sg interp=cubic (same size) -f null", "d_ffmpeg_null"),
+        row("(d) zbvideo correct 1080p λ = 0 cubic, libx264 crf 20 veryfast", "d_zbvideo_x264"),
+        row("(d) ffmpeg -vf v360 cubic + the same libx264 encode", "d_ffmpeg_x264"),
+        row("(d, floor) ffmpeg transcode of zbvideo's λ = 0 output", "d_floor"),
     ]
     lines = [x for x in rows if x is not None] + [""]
     if ra is not None:
@@ -280,6 +336,19 @@ def markdown(r: dict[str, object]) -> str:
             f"- (c) zbvideo peak RSS in (b): **{bz['max_rss_mb']:.0f} MB** (largest of "
             f"{bz['n']} runs); goal ≤ 600 MB.",
         ]
+    for key, label in (
+            ("speedup_d_null_ffmpeg_over_zbvideo", "(d) v360 cubic / zbvideo time, --null: "
+             "{x:.2f}× faster (range {lo:.2f}–{hi:.2f}; CPU {cpu:.2f}×)"),
+            ("ratio_d_x264_zbvideo_over_ffmpeg_v360", "(d) zbvideo / (ffmpeg + v360 + x264) "
+             "time: {x:.2f}× (range {lo:.2f}–{hi:.2f}; CPU {cpu:.2f}×)"),
+            ("ratio_d_x264_zbvideo_over_floor", "(d) zbvideo / floor time: {x:.2f}× (range "
+             "{lo:.2f}–{hi:.2f}; CPU {cpu:.2f}×)")):
+        if r.get(key) is not None:
+            x, lo, hi, cpu = r[key]  # type: ignore[misc, index]
+            lines.append("- " + label.format(x=x, lo=lo, hi=hi, cpu=cpu))
+    if r.get("output_sizes"):
+        lines.append("- output checked (width, height, frames): " + ", ".join(
+            f"{k} {v}" for k, v in r["output_sizes"].items()))  # type: ignore[union-attr]
     lines += [
         "",
         f"Machine: {m['cpu']}, {m['cores']} cores (shared with other jobs; load average at "
@@ -288,7 +357,7 @@ def markdown(r: dict[str, object]) -> str:
         f"{r['reps']} interleaved repetitions of each command; times are whole-process wall "
         "times (zbvideo's include interpreter start and imports).",
         "",
-        f"v360 filter: `{r['v360']}`",
+        f"v360 filters: `{r['v360']}` (b), `{r['v360_hd']}` (d)",
     ]
     return "\n".join(lines) + "\n"
 
