@@ -64,7 +64,9 @@ def _temps(out: Path) -> list[Path]:
 
 
 def _recorded(out: Path) -> dict[str, dict]:
-    return json.loads((out / MANIFEST_NAME).read_text())["outputs"]
+    """The manifest's records of finished outputs (not the notes of outputs started)."""
+    outputs = json.loads((out / MANIFEST_NAME).read_text())["outputs"]
+    return {k: v for k, v in outputs.items() if "sha256" in v}
 
 
 def _alive(pid: int) -> bool:
@@ -106,6 +108,8 @@ def test_signal_stops_queued_work_and_says_what_was_written(tmp_path: Path, sig:
     recorded = _recorded(out)
     written = sorted(p.name for p in out.glob("*.mkv"))
     assert written == sorted(recorded)  # every output present is complete and recorded
+    # No note is left for the outputs that were never written.
+    assert sorted(json.loads((out / MANIFEST_NAME).read_text())["outputs"]) == written
     assert len(written) < 4  # the queued inputs never started
     assert f"{len(written)} output(s) finished and recorded" in lines[0]
     assert f"{4 - len(written)} not written" in lines[0]
@@ -134,7 +138,12 @@ def test_kill_9_of_batch_stops_its_workers_and_the_rerun_completes(tmp_path: Pat
     proc.communicate(timeout=30)
     # Orphaned workers notice and stop, removing their temporary files.
     _wait_for(lambda: not any(_alive(p) for p in workers) and not _temps(out), None, limit=30)
-    assert not list(out.glob("*.mkv"))  # nothing was finished
+    # Whatever is under an output name is complete (a worker may have placed its file in the
+    # instant before the kill); the dead parent never recorded it.
+    for done in out.glob("*.mkv"):
+        assert len(frame_checksums(done).md5s()) == 60
+    # The rerun, without --overwrite, takes such a file as its own (noted as started in
+    # the manifest before the run) and finishes everything.
     r = subprocess.run([*ZBVIDEO, "batch", "jobs.toml", "--json"], cwd=d, capture_output=True,
                        text=True, timeout=300, check=False)
     assert r.returncode == 0, r.stderr
@@ -157,6 +166,22 @@ def test_killing_one_worker_fails_only_its_own_input(tmp_path: Path) -> None:
     failed = [e for e in s["outputs"] if e["status"] == "failed"]
     assert "was killed by signal 9" in failed[0]["error"]
     assert not _temps(out)
+
+
+def test_outputs_are_noted_as_started_before_they_run(tmp_path: Path) -> None:
+    d = _shoot(tmp_path, n=1, frames=2, size=(32, 24))
+    out = d / "out"
+    out.mkdir()
+    plan = load_jobs(d / "jobs.toml")
+    m = Manifest(out)
+    m.start(list(plan.tasks))
+    again = Manifest(out)
+    task = plan.tasks[0]
+    assert again.owns(task) and not again.is_complete(task)
+    # A file under that name (a killed run's finished output) is redone without --overwrite.
+    (out / "c0.mkv").write_bytes(b"finished by a run killed before it recorded it")
+    s = run_batch(plan, InlineExecutor())
+    assert s["done"] == 1 and len(frame_checksums(out / "c0.mkv").md5s()) == 2
 
 
 def test_a_second_batch_on_the_same_output_dir_is_refused(tmp_path: Path) -> None:

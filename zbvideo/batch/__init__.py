@@ -160,6 +160,7 @@ def run_batch(plan: BatchPlan, executor: Executor, dry_run: bool = False,
                 continue
             _clean_leftovers(task)
             todo.append(task)
+        manifest.start(todo)
         try:
             _run(todo, executor, manifest, report)
         except KeyboardInterrupt as exc:
@@ -169,6 +170,7 @@ def run_batch(plan: BatchPlan, executor: Executor, dry_run: bool = False,
             # killed attempts are stale.
             for task in todo:
                 _clean_leftovers(task)
+            manifest.settle()
     return _summary(plan, executor, manifest, report, t0)
 
 

@@ -214,9 +214,23 @@ def _watch_parent(parent: int) -> None:
     os.kill(os.getpid(), signal.SIGTERM)
 
 
+def _die_with_parent() -> None:
+    """Linux: have the kernel send SIGTERM the moment the parent dies (no polling window in
+    which a worker could finish an output its dead parent will never record)."""
+    if not sys.platform.startswith("linux"):
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+
+
 def _worker_main(task: Task, conn: Any, parent: int) -> None:
     """Body of a worker process: run one task and send its result to the parent."""
     signal.signal(signal.SIGTERM, _raise_stopped)
+    _die_with_parent()
+    # Elsewhere (and should the parent have died before prctl): poll for reparenting.
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     try:
         result = run_task(task)

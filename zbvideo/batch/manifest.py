@@ -151,6 +151,30 @@ class Manifest:
         e = self.entries.get(task.name)
         return bool(e) and e.get("output", task.output) == task.output
 
+    def start(self, tasks: list[Task]) -> None:
+        """Note, before they run, the outputs about to be written, and write the manifest.
+
+        A run killed before it records a finished output leaves a file this batch wrote
+        but never recorded; the note makes it the batch's own (:meth:`owns`), so the rerun
+        redoes it instead of keeping it as a user's file. A task already recorded keeps
+        its record until it is replaced.
+        """
+        for task in tasks:
+            self.entries.setdefault(task.name, {"input": task.input, "output": task.output,
+                                                "started": True})
+        if tasks:
+            self.save()
+
+    def settle(self) -> None:
+        """Drop the notes of :meth:`start` whose output never appeared (queued tasks an
+        interrupt stopped, failed tasks), and write the manifest if that changed it."""
+        stale = [k for k, e in self.entries.items()
+                 if e.get("started") and not os.path.lexists(e.get("output", ""))]
+        for k in stale:
+            del self.entries[k]
+        if stale:
+            self.save()
+
     def record(self, task: Task, result: dict[str, Any]) -> None:
         """Record a finished output and write the manifest."""
         self.entries[task.name] = {
