@@ -32,6 +32,21 @@ SCENE_HFOV = 120.0
 RunCli = Callable[..., subprocess.CompletedProcess[str]]
 
 
+def worker_pids(pid: int) -> list[int]:
+    """Linux: the child processes of ``pid`` that multiprocessing spawned (batch workers)."""
+    kids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+                cmd = (d / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"spawn_main" in cmd:
+                kids.append(int(d.name))
+    return kids
+
+
 @pytest.fixture(scope="session")
 def run_cli() -> RunCli:
     """Run ``zbvideo ARGS...`` in a subprocess; returns the CompletedProcess (text)."""

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import ZBVIDEO
+from conftest import ZBVIDEO, worker_pids
 from media import make_clip, make_corrupt_middle
 
 from zbvideo.batch import MANIFEST_NAME, InlineExecutor, load_jobs, output_name, run_batch
@@ -117,19 +117,6 @@ def test_local_then_dask_same_outputs_corrupt_reported_rerun_touches_nothing(sho
     assert _md5s(shoot / "out_dask") == local
 
 
-def _children(pid: int) -> list[int]:
-    kids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                kids.append(int(d.name))
-    return kids
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_killed_worker_leaves_no_output_and_the_rerun_completes_it(tmp_path: Path) -> None:
     (tmp_path / "in").mkdir()
@@ -144,8 +131,7 @@ def test_killed_worker_leaves_no_output_and_the_rerun_completes_it(tmp_path: Pat
         while not list(out.glob(".long.*.zbvideo-part.mkv")):  # the worker is writing
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.05)
-        workers = [p for p in _children(proc.pid)
-                   if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()]
+        workers = worker_pids(proc.pid)
         assert workers
         for p in workers:
             os.kill(p, signal.SIGKILL)

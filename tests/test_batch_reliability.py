@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import ZBVIDEO
+from conftest import ZBVIDEO, worker_pids
 from media import make_clip
 
 from zbvideo.batch import MANIFEST_NAME, InlineExecutor, load_jobs, run_batch
@@ -77,20 +77,6 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
-def _workers_of(pid: int) -> list[int]:
-    kids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                stat = (d / "stat").read_text()
-                cmd = (d / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid and b"spawn_main" in cmd:
-                kids.append(int(d.name))
-    return kids
-
-
 @pytest.mark.skipif(not LINUX, reason="needs Linux /proc")
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_stops_queued_work_and_says_what_was_written(tmp_path: Path, sig: int,
@@ -132,7 +118,7 @@ def test_kill_9_of_batch_stops_its_workers_and_the_rerun_completes(tmp_path: Pat
     out = d / "out"
     proc = _start(d)
     _wait_for(lambda: _temps(out), proc)
-    workers = _workers_of(proc.pid)
+    workers = worker_pids(proc.pid)
     assert workers
     proc.kill()
     proc.communicate(timeout=30)
@@ -157,8 +143,8 @@ def test_killing_one_worker_fails_only_its_own_input(tmp_path: Path) -> None:
     d = _shoot(tmp_path, n=3, frames=40, workers=2)
     out = d / "out"
     proc = _start(d, "--json")
-    _wait_for(lambda: len(_workers_of(proc.pid)) == 2 and _temps(out), proc)
-    os.kill(_workers_of(proc.pid)[0], signal.SIGKILL)
+    _wait_for(lambda: len(worker_pids(proc.pid)) == 2 and _temps(out), proc)
+    os.kill(worker_pids(proc.pid)[0], signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 1, stderr
     s = json.loads(stdout)
