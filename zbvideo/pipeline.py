@@ -145,7 +145,7 @@ class _Job:
         self.correction = correction
         self.color: dict[str, Any] = {"resample_in": "signal"}
         col = opts.color
-        ctx = col.context() if (col.linear or col.ocio_config or col.ocio_colorspace) else None
+        ctx = col.context() if col.uses_config else None
         self.schedule: GridSource | None = None  # made by _make_warper, with the warper
         self._pts0: int | None = None
         self._ctx = ctx

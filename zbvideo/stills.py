@@ -195,7 +195,7 @@ def remap_still(image: NDArray, grid: RemapGrid, correction: Correction,
         ``resample_in`` and, in linear light, the colour spaces used.
     """
     color_summary: dict[str, Any] = {"resample_in": "signal"}
-    if color is not None and (color.linear or color.ocio_config or color.ocio_colorspace):
+    if color is not None and color.uses_config:
         ctx = color.context()  # a bad config or colour-space name fails here (exit 2)
         if color.linear:
             from zbvideo.color.stills import remap_image_linear

@@ -38,6 +38,7 @@ from typing import Any
 
 import zbvideo
 from zbvideo.batch.manifest import MANIFEST_NAME, file_digest
+from zbvideo.color.options import check_job_colors
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, ZbVideoError
 from zbvideo.jobspec import OPTIONS
@@ -247,4 +248,5 @@ def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]
             raise ConfigError(f"{where}: 'ocio_config' {cfg!r} is not a file ({p}); give an "
                               "OCIO config file or an ocio:// name")
         options["ocio_config"] = str(p)
+    check_job_colors(options, where)  # the config loads, the colour space is in it
     return {**merge_settings(explicit, preset), **options}

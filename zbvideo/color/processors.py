@@ -29,7 +29,9 @@ on a few threads (OCIO releases the GIL).
 
 from __future__ import annotations
 
+import codecs
 import copy
+import difflib
 import itertools
 import os
 import threading
@@ -47,6 +49,7 @@ from zbvideo.errors import ConfigError
 __all__ = [
     "DEFAULT_CONFIG",
     "ColorContext",
+    "SignalCompander",
     "apply_rgb",
     "color_context",
     "load_config",
@@ -72,7 +75,8 @@ def _ocio() -> Any:
     return PyOpenColorIO
 
 
-def load_config(path: str | os.PathLike[str] | None = None) -> tuple[Any, str]:
+def load_config(path: str | os.PathLike[str] | None = None,
+                origin: str = "--ocio-config") -> tuple[Any, str]:
     """Open an OCIO config.
 
     Parameters
@@ -80,6 +84,8 @@ def load_config(path: str | os.PathLike[str] | None = None) -> tuple[Any, str]:
     path : str or path, optional
         A config file (``.ocio``, or an ``.ocioz`` archive) or an ``ocio://``
         built-in name. None: ``$OCIO`` if set, else :data:`DEFAULT_CONFIG`.
+    origin : str
+        Where ``path`` was given (the flag or job key messages name).
 
     Returns
     -------
@@ -94,7 +100,6 @@ def load_config(path: str | os.PathLike[str] | None = None) -> tuple[Any, str]:
         If the file does not exist, cannot be parsed, or does not validate
         (exit status 2); the message names the file and where it came from.
     """
-    origin = "--ocio-config"
     if path is None:
         env = os.environ.get("OCIO")
         if env:
@@ -125,6 +130,37 @@ def _builtin_default() -> Any:
                       "give a config with --ocio-config FILE or $OCIO")
 
 
+def _origin_hint(origin: str) -> str:
+    return ("set $OCIO to an OCIO config file (or unset it)" if origin == "$OCIO"
+            else f"give {origin} an OCIO config file or an ocio:// name")
+
+
+def _sniff_binary(path: Path) -> bool:
+    """Whether a file is plainly not a config: neither UTF-8 text nor an ``.ocioz`` (zip)
+    archive (its first 64 KiB hold a NUL byte or are not UTF-8)."""
+    with path.open("rb") as f:
+        head = f.read(1 << 16)
+    if head.startswith((b"PK\x03\x04", b"\xff\xfe", b"\xfe\xff")):  # zip; UTF-16/32 BOMs
+        return False
+    if b"\x00" in head:
+        return True
+    try:
+        codecs.getincrementaldecoder("utf-8")().decode(head, final=False)
+    except UnicodeDecodeError:
+        return True
+    return False
+
+
+def _exc_line(exc: BaseException) -> str:
+    """The first line of an exception's text, with unprintable characters escaped."""
+    try:
+        text = str(exc).strip()
+    except Exception:  # a message pybind11 could not decode
+        text = ""
+    first = text.splitlines()[0] if text else type(exc).__name__
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in first)
+
+
 def _open_config(name: str, origin: str) -> Any:
     ocio = _ocio()
     with _config_lock:
@@ -133,15 +169,26 @@ def _open_config(name: str, origin: str) -> Any:
     if not name.startswith("ocio://"):
         p = Path(name)
         if not p.exists():
-            raise ConfigError(f"{name}: no such OCIO config file (from {origin})")
+            raise ConfigError(f"no such OCIO config file (from {origin}); {_origin_hint(origin)}",
+                              filename=name, key=origin)
         if not p.is_file():
-            raise ConfigError(f"{name}: not a file; {origin} needs an OCIO config file")
+            raise ConfigError(f"not a file (from {origin}); {_origin_hint(origin)}",
+                              filename=name, key=origin)
+        try:
+            binary = _sniff_binary(p)
+        except OSError as exc:
+            raise ConfigError(f"cannot be read (from {origin}): {exc.strerror or exc}; "
+                              f"{_origin_hint(origin)}", filename=name, key=origin) from None
+        if binary:
+            raise ConfigError(f"not an OCIO config (from {origin}): binary data, neither YAML "
+                              f"text nor an .ocioz archive; {_origin_hint(origin)}",
+                              filename=name, key=origin)
     try:
         cfg = ocio.Config.CreateFromFile(name)
         cfg.validate()
     except Exception as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"{name}: not a usable OCIO config (from {origin}): {first}") from None
+        raise ConfigError(f"not a usable OCIO config (from {origin}): {_exc_line(exc)}",
+                          filename=name, key=origin) from None
     with _config_lock:
         _config_cache[name] = cfg
     return cfg
@@ -190,15 +237,19 @@ class ColorContext:
         Raises
         ------
         ConfigError
-            If the config has no such colour space; the message suggests some.
+            If the config has no such colour space; the message lists close names
+            (else some of the config's).
         """
         cfg = self._config
         cs = cfg.getColorSpace(name)
         if cs is None:
-            names = list(cfg.getColorSpaceNames())
-            hint = ", ".join(repr(n) for n in names[:6])
+            names = [str(n) for n in cfg.getColorSpaceNames()]
+            lower = {n.lower(): n for n in names}
+            close = [lower[n] for n in difflib.get_close_matches(name.lower(), lower, 4, 0.5)]
+            hint = (f"close names: {', '.join(repr(n) for n in close)}" if close else
+                    f"it has {len(names)}, e.g. {', '.join(repr(n) for n in names[:6])}")
             raise ConfigError(f"colour space {name!r} is not in OCIO config {self.name} "
-                              f"(it has {len(names)}, e.g. {hint})")
+                              f"({hint}; give one of its colour spaces)", key="ocio_colorspace")
         return str(cs.getName())
 
     def is_display_referred(self, name: str) -> bool:
@@ -360,6 +411,19 @@ class ColorContext:
                 proc = self._procs.setdefault(key, proc)
         return proc
 
+    def compander(self, src: str, dst: str, exact: bool = False) -> SignalCompander | None:
+        """The :class:`SignalCompander` that keeps ``src`` signals inside the range the
+        processors ``src → dst → src`` round-trip (None where they need none); built once
+        and cached."""
+        key = ("cmp", src, dst, exact)
+        with self._lock:
+            if key in self._procs:
+                return self._procs[key]  # type: ignore[no-any-return]
+        made = SignalCompander.for_processors(self.processor(src, dst, exact),
+                                              self.processor(dst, src, exact))
+        with self._lock:
+            return self._procs.setdefault(key, made)  # type: ignore[no-any-return]
+
     def default_view(self, source: str, display: str | None = None, hdr: bool = False) -> str:
         """The view used for previews of ``source`` on ``display``.
 
@@ -425,21 +489,114 @@ class ColorContext:
     @property
     def processors_built(self) -> int:
         """How many processors this context has built (for tests: once per job)."""
-        return len(self._procs)
+        return sum(1 for k in self._procs if k[0] != "cmp")
+
+
+class SignalCompander:
+    """Keeps R'G'B' signals inside the range an OCIO processor pair round-trips.
+
+    Legal Y'CbCr decodes to R'G'B' from about -1.2 to 2.2 (out-of-gamut colours:
+    Y' = 1 with Cr = 0.5 gives R' ≈ 1.74 in BT.2020). Some transfers are
+    evaluated by OCIO as half-float LUTs whose linear side ends at 65504: its PQ
+    curve saturates above R' ≈ 1.547, so such a signal cannot come back. Outside
+    a knee at ±1 (PQ: 10000 cd/m²; nominal signals are never changed), the
+    compander maps ``[knee, ±SPAN]`` linearly onto ``[knee, edge]``, ``edge`` just
+    inside the range the pair round-trips, before the signal goes to linear
+    light; :meth:`expand` undoes it after the way back. The map is per channel,
+    continuous and increasing, so interpolated light between a compressed and a
+    nominal sample stays between them, and an identity remap gives the codes
+    back.
+
+    Parameters
+    ----------
+    knees : tuple of float
+        ``(low, high)`` signal values where compression starts (``-inf``/``inf``:
+        that side is left as it is; else ``∓KNEE``).
+    slopes : tuple of float
+        ``(low, high)`` slope of the map outside the knee, in (0, 1].
+    """
+
+    #: Signal magnitude the compressed range reaches up to (beyond any legal R'G'B').
+    SPAN = 2.25
+    #: Where compression starts: the nominal peak, so nominal signals never change.
+    KNEE = 1.0
+
+    def __init__(self, knees: tuple[float, float], slopes: tuple[float, float]) -> None:
+        self.knees = (float(knees[0]), float(knees[1]))
+        self.slopes = (float(slopes[0]), float(slopes[1]))
+
+    @classmethod
+    def for_processors(cls, to_lin: Any, from_lin: Any, tol: float = 1e-3
+                       ) -> SignalCompander | None:
+        """The compander a processor pair needs, or None where it round-trips
+        ``[-SPAN, SPAN]`` to within ``tol`` already.
+
+        The pair is probed on the neutral axis (R' = G' = B', 1/4096 apart), where a
+        per-channel LUT's range is reached as soon as in any colour. A side whose
+        range ends below ``KNEE + 0.05`` is left alone (nominal signals never change).
+        """
+        step = 1.0 / 4096
+        e = np.arange(0.0, cls.SPAN + step, step, dtype=np.float32)
+        probe = np.repeat(np.concatenate([e, -e])[:, None], 3, axis=1)
+        back = probe.copy()
+        to_lin.applyRGB(back)
+        lin = back.copy()
+        from_lin.applyRGB(back)
+        good = np.all(np.isfinite(lin), axis=1) & np.all(np.abs(back - probe) <= tol, axis=1)
+        knees, slopes = [-np.inf, np.inf], [1.0, 1.0]
+        for side, ok in enumerate((good[e.size:], good[:e.size])):  # low, high
+            bad = np.flatnonzero(~ok)
+            if bad.size == 0:
+                continue
+            edge = float(e[max(int(bad[0]) - 2, 0)])  # two steps inside the range that works
+            if edge <= cls.KNEE + 0.05:  # broken inside the nominal range: nothing to keep
+                continue
+            knees[side] = cls.KNEE if side else -cls.KNEE
+            slopes[side] = (edge - cls.KNEE) / (cls.SPAN - cls.KNEE)
+        if knees == [-np.inf, np.inf]:
+            return None
+        return cls((knees[0], knees[1]), (slopes[0], slopes[1]))
+
+    def _apply(self, rgb: NDArray[np.float32], inverse: bool) -> None:
+        tmp = np.empty_like(rgb)
+        for side in (0, 1):
+            knee, slope = self.knees[side], self.slopes[side]
+            if not np.isfinite(knee):
+                continue
+            np.subtract(rgb, np.float32(knee), out=tmp)  # signed excess past the knee
+            (np.maximum if side else np.minimum)(tmp, 0.0, out=tmp)
+            tmp *= np.float32(1.0 / slope - 1.0 if inverse else slope - 1.0)
+            rgb += tmp
+
+    def compress(self, rgb: NDArray[np.float32]) -> None:
+        """Map signals past the knees into the processors' range, in place.
+
+        Parameters
+        ----------
+        rgb : numpy.ndarray of float32, shape (..., 3)
+            R'G'B' signals (1.0 = nominal peak).
+        """
+        self._apply(rgb, inverse=False)
+
+    def expand(self, rgb: NDArray[np.float32]) -> None:
+        """Undo :meth:`compress`, in place (``rgb`` as there)."""
+        self._apply(rgb, inverse=True)
 
 
 _context_cache: dict[str | None, ColorContext] = {}
 
 
-def color_context(path: str | os.PathLike[str] | None = None) -> ColorContext:
-    """A :class:`ColorContext` for a config (see :func:`load_config`), one per config per process.
+def color_context(path: str | os.PathLike[str] | None = None,
+                  origin: str = "--ocio-config") -> ColorContext:
+    """A :class:`ColorContext` for a config (see :func:`load_config`, which takes ``path``
+    and ``origin``), one per config per process.
 
     Raises
     ------
     ConfigError
         As :func:`load_config`.
     """
-    cfg, name = load_config(path)
+    cfg, name = load_config(path, origin)
     with _config_lock:
         ctx = _context_cache.get(name)
         if ctx is None:

@@ -7,9 +7,12 @@ to float R'G'B' (:mod:`~zbvideo.color.convert`, chroma upsampled siting-aware), 
 linear light through OCIO, remaps the three channels through the job's
 full-resolution grid (the kernel of :mod:`zbvideo.warp`), converts back through
 OCIO and to planes of the *source's* pixel format, bit depth and tags (chroma
-downsampled by the exact inverse of the upsampling). Everything that depends on
-the job's settings (processors, chroma matrices) is made once, in the constructor;
-each grid set once, in :meth:`LinearFrameWarper.prepare_grids`.
+downsampled by the exact inverse of the upsampling). Out-of-gamut signals past
+the range OCIO's curves convert back (PQ above R' ≈ 1.547) are compressed into it
+first and expanded after (:class:`~zbvideo.color.processors.SignalCompander`).
+Everything that depends on the job's settings (processors, chroma matrices) is
+made once, in the constructor; each grid set once, in
+:meth:`LinearFrameWarper.prepare_grids`.
 
 Why: interpolating a gamma- or PQ-encoded signal averages code values, not
 light, so fine bright detail (a 1-px specular line, a grating) loses energy
@@ -197,6 +200,8 @@ class LinearFrameWarper:
         exact = fmt.bits > 12  # OCIO's fast LUT paths are ≈2e-5 accurate: enough to 12 bits
         self._to_lin = self.context.processor(self.source_space, self.working_space, exact)
         self._from_lin = self.context.processor(self.working_space, self.source_space, exact)
+        # Out-of-gamut legal Y'CbCr past what the pair round-trips (PQ's half-float LUT).
+        self._compander = self.context.compander(self.source_space, self.working_space, exact)
         sub = self.spec.has_chroma and (fmt.sub_x > 1 or fmt.sub_y > 1)
         self._chroma_in = (ChromaResampler(self.in_width, self.in_height, fmt.sub_x, fmt.sub_y,
                                            chroma_location) if sub else None)
@@ -254,6 +259,8 @@ class LinearFrameWarper:
         w, h, ow, oh = self.in_width, self.in_height, self.out_width, self.out_height
         planes = [plane_view(src, p, w, h) for p in self._colour]
         rgb = planes_to_rgb(planes, self.spec, self._chroma_in)
+        if self._compander is not None:
+            self._compander.compress(rgb)
         apply_rgb(self._to_lin, rgb)
         out = remap_into(rgb, g.maps)  # filled after the clamp, which would move the fill
         out = np.ascontiguousarray(out.reshape(oh, ow, 3), dtype=np.float32)
@@ -261,6 +268,8 @@ class LinearFrameWarper:
             g.antiring.apply(rgb, out)
         fill_invalid(out, g.maps, self._rgb_fill)
         apply_rgb(self._from_lin, out)
+        if self._compander is not None:
+            self._compander.expand(out)
         dst_planes = [plane_view(dst, p, ow, oh) for p in self._colour]
         rgb_to_planes(out, self.spec, self._chroma_out, out=dst_planes)
         for p in self._alpha:
