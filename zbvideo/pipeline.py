@@ -171,7 +171,7 @@ class _Job:
         The source serves every grid the warper uses (the warper builds none): the λ
         keyframe track's, or the correction's own λ held for the clip (one grid set)."""
         source, correction, opts, col = self.source, self.correction, self.opts, self.opts.color
-        cc = source.stream.codec_context
+        colors = source.colors()  # the decoder's, else the container's (MOV colr ...)
         sizes = (source.width, source.height), (self.tf.width, self.tf.height)
         warper: Warper
         if col.linear:  # zbvideo.color: OCIO linear light, same format and tags out
@@ -180,10 +180,12 @@ class _Job:
 
             warper = LinearFrameWarper(
                 source.fmt, *sizes, correction.interp, source.chroma_location,
-                tags=ColorTags.from_av(cc), context=self._ctx, colorspace=col.ocio_colorspace)
+                tags=ColorTags.of(colors["color_primaries"], colors["color_trc"],
+                                  colors["colorspace"], colors["color_range"]),
+                context=self._ctx, colorspace=col.ocio_colorspace)
         else:
             warper = FrameWarper(source.fmt, *sizes, correction.interp, source.chroma_location,
-                                 full_range=int(cc.color_range) == 2, float_maps=opts.float_maps)
+                                 full_range=colors["color_range"] == 2, float_maps=opts.float_maps)
         self.color = warper.describe()
         track = None if opts.keyframes is None else opts.keyframes.track(source.rate)
         self.schedule = GridSchedule.for_correction(

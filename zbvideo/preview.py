@@ -399,6 +399,7 @@ def _video(src_p: Path, correction: Correction | None, index: int | None,
     source = open_video(src_p)
     try:
         frame, t = pick_frame(source, index, at)
+        source.fill_colors(frame)  # tags only the container states (MOV colr)
         tags = ColorTags.from_av(frame)
         summary_color: dict[str, Any] = {"resample_in": color.resample_in}
         tf = None

@@ -341,7 +341,10 @@ class ColorContext:
         source : str
             The source colour space (canonical name).
         primaries : str, optional
-            The source's primaries tag, when known (a name the user gave has none).
+            The source's primaries tag, when known (a name the user gave has none:
+            then the first space with known primaries that ``source`` reaches by
+            per-channel curves alone, i.e. its own primaries, is taken if there is
+            one; else the fallbacks below).
 
         Returns
         -------
@@ -352,6 +355,37 @@ class ColorContext:
             when its ``cie_xyz_d65_interchange`` space is the display
             reference), else that XYZ space, else ``scene_linear``.
         """
+        if primaries is None:
+            fallback = self._working_for(source, None)
+            for p in PRIMARIES:
+                cand = self._working_for(source, p)
+                if cand != fallback and self._per_channel(source, cand):
+                    return cand
+            return fallback
+        return self._working_for(source, primaries)
+
+    def _per_channel(self, src: str, dst: str) -> bool:
+        """Whether OCIO reduces ``src → dst`` to per-channel operations (no gamut matrix)."""
+        ocio = _ocio()
+        try:
+            group = self._config.getProcessor(src, dst).getOptimizedProcessor(
+                ocio.BIT_DEPTH_F32, ocio.BIT_DEPTH_F32, ocio.OPTIMIZATION_DEFAULT
+            ).createGroupTransform()
+        except Exception:
+            return False
+        curves = (ocio.Lut1DTransform, ocio.ExponentTransform, ocio.ExponentWithLinearTransform,
+                  ocio.LogTransform, ocio.LogAffineTransform, ocio.LogCameraTransform,
+                  ocio.RangeTransform)
+        for t in group:
+            if isinstance(t, ocio.MatrixTransform):
+                m = np.asarray(t.getMatrix()).reshape(4, 4)
+                if np.any(m[:3, :3] != np.diag(np.diag(m[:3, :3]))):
+                    return False
+            elif not isinstance(t, curves):
+                return False
+        return True
+
+    def _working_for(self, source: str, primaries: str | None) -> str:
         ocio = _ocio()
         cfg = self._config
         if not self.is_display_referred(source):
@@ -526,7 +560,7 @@ class SignalCompander:
         self.slopes = (float(slopes[0]), float(slopes[1]))
 
     @classmethod
-    def for_processors(cls, to_lin: Any, from_lin: Any, tol: float = 1e-3
+    def for_processors(cls, to_lin: Any, from_lin: Any, tol: float = 1e-4
                        ) -> SignalCompander | None:
         """The compander a processor pair needs, or None where it round-trips
         ``[-SPAN, SPAN]`` to within ``tol`` already.
@@ -548,7 +582,7 @@ class SignalCompander:
             bad = np.flatnonzero(~ok)
             if bad.size == 0:
                 continue
-            edge = float(e[max(int(bad[0]) - 2, 0)])  # two steps inside the range that works
+            edge = float(e[max(int(bad[0]) - 8, 0)])  # 1/512 inside the range that works
             if edge <= cls.KNEE + 0.05:  # broken inside the nominal range: nothing to keep
                 continue
             knees[side] = cls.KNEE if side else -cls.KNEE

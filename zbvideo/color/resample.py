@@ -42,7 +42,7 @@ import cv2
 import numpy as np
 
 from zbvideo.color.convert import ChromaResampler, YuvSpec, planes_to_rgb, rgb_to_planes
-from zbvideo.color.processors import ColorContext, apply_rgb, color_context
+from zbvideo.color.processors import ColorContext, SignalCompander, apply_rgb, color_context
 from zbvideo.color.tags import ColorTags, is_hdr
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid
@@ -173,6 +173,9 @@ class LinearFrameWarper:
         The resolved tags (the output keeps the input's tags as they were).
     assumptions : list of str
         What was assumed for unspecified tags (the job reports them once).
+    compander : SignalCompander or None
+        Keeps out-of-gamut signals inside the range the OCIO processors round-trip
+        (PQ's), or None where they need nothing.
     layouts : dict
         The plane layouts whose grids this warper takes: the full-resolution
         one only (``{(1, 1): FULL}``), since chroma is resampled at full resolution.
@@ -201,7 +204,8 @@ class LinearFrameWarper:
         self._to_lin = self.context.processor(self.source_space, self.working_space, exact)
         self._from_lin = self.context.processor(self.working_space, self.source_space, exact)
         # Out-of-gamut legal Y'CbCr past what the pair round-trips (PQ's half-float LUT).
-        self._compander = self.context.compander(self.source_space, self.working_space, exact)
+        self.compander: SignalCompander | None = self.context.compander(
+            self.source_space, self.working_space, exact)
         sub = self.spec.has_chroma and (fmt.sub_x > 1 or fmt.sub_y > 1)
         self._chroma_in = (ChromaResampler(self.in_width, self.in_height, fmt.sub_x, fmt.sub_y,
                                            chroma_location) if sub else None)
@@ -259,8 +263,8 @@ class LinearFrameWarper:
         w, h, ow, oh = self.in_width, self.in_height, self.out_width, self.out_height
         planes = [plane_view(src, p, w, h) for p in self._colour]
         rgb = planes_to_rgb(planes, self.spec, self._chroma_in)
-        if self._compander is not None:
-            self._compander.compress(rgb)
+        if self.compander is not None:
+            self.compander.compress(rgb)
         apply_rgb(self._to_lin, rgb)
         out = remap_into(rgb, g.maps)  # filled after the clamp, which would move the fill
         out = np.ascontiguousarray(out.reshape(oh, ow, 3), dtype=np.float32)
@@ -268,8 +272,8 @@ class LinearFrameWarper:
             g.antiring.apply(rgb, out)
         fill_invalid(out, g.maps, self._rgb_fill)
         apply_rgb(self._from_lin, out)
-        if self._compander is not None:
-            self._compander.expand(out)
+        if self.compander is not None:
+            self.compander.expand(out)
         dst_planes = [plane_view(dst, p, ow, oh) for p in self._colour]
         rgb_to_planes(out, self.spec, self._chroma_out, out=dst_planes)
         for p in self._alpha:

@@ -12,6 +12,13 @@ is on ``PATH``, else the docs/conventions.md §3 default is assumed (``left`` fo
 video, ``center`` for JPEG-range ``yuvj`` formats). ``VideoOptions.chroma_location``
 overrides both.
 
+Colour tags: the stream's tags as the container states them (a MOV ``colr`` atom,
+Matroska's Colour element, or what FFmpeg probed from the bitstream) are read at
+open (:attr:`VideoSource.stream_colors`). A decoded frame that says nothing for a
+tag gets the stream's value: the ProRes decoder sets every frame's tags from its
+frame header, which encoders often leave unspecified while ``colr`` says
+BT.2020/PQ, so those tags would otherwise be lost.
+
 Corrupt frames: a packet the decoder rejects, a frame it flags corrupt, or a
 frame whose pts does not come after the previous frame's (decoders can
 return frames out of order after damage) is damage. By default (policy
@@ -45,7 +52,7 @@ from typing import Any
 from zbvideo.errors import DecodeError, InputFileError
 from zbvideo.io.frames import FrameFormat, default_chroma_location, frame_format
 
-__all__ = ["VideoSource", "open_video", "probe_chroma_location"]
+__all__ = ["VideoSource", "open_video", "probe_chroma_location", "said_colors"]
 
 #: Chroma location names FFmpeg uses, by AVChromaLocation value.
 CHROMA_LOCATIONS = ("unspecified", "left", "center", "topleft", "top", "bottomleft", "bottom")
@@ -118,6 +125,29 @@ class _LibavDamage:
 
 _AT_SECONDS = re.compile(r"\bat (\d+(?:\.\d+)?) seconds\b")
 
+#: PyAV colour-tag attributes and the values that say nothing: unspecified (2) and
+#: reserved (0) primaries and transfer, unspecified matrix, unspecified range (0).
+_COLORS_UNSAID: dict[str, tuple[int, ...]] = {
+    "color_primaries": (0, 2), "color_trc": (0, 2), "colorspace": (2,), "color_range": (0,)}
+
+
+def said_colors(obj: Any) -> dict[str, int]:
+    """The colour tags a PyAV frame, codec context or stream states.
+
+    Returns
+    -------
+    dict
+        PyAV attribute → FFmpeg enum value (``{"color_primaries": 9, ...}``), only
+        for tags that are specified.
+    """
+    obj = getattr(obj, "codec_context", obj)
+    out = {}
+    for attr, unsaid in _COLORS_UNSAID.items():
+        value = getattr(obj, attr, None)
+        if value is not None and int(value) not in unsaid:
+            out[attr] = int(value)
+    return out
+
 
 @dataclass
 class VideoSource:
@@ -153,6 +183,9 @@ class VideoSource:
         Whether the file stated it (else the default was assumed).
     other_streams : list
         Audio, subtitle, data and attachment streams (copy candidates).
+    stream_colors : dict
+        The colour tags the stream states at open (see :func:`said_colors`); decoded
+        frames that leave a tag unspecified get these.
     """
 
     path: Path
@@ -170,6 +203,20 @@ class VideoSource:
     chroma_location: str
     chroma_location_known: bool
     other_streams: list[Any] = field(default_factory=list)
+    stream_colors: dict[str, int] = field(default_factory=dict)
+
+    def colors(self) -> dict[str, int]:
+        """The stream's colour tags: the codec context's where it states them (after
+        decoding began, the decoder's), else :attr:`stream_colors`; PyAV attribute →
+        FFmpeg enum value, unspecified ones as 2 (range 0)."""
+        out = {a: (0 if a == "color_range" else 2) for a in _COLORS_UNSAID}
+        return {**out, **self.stream_colors, **said_colors(self.stream.codec_context)}
+
+    def fill_colors(self, frame: Any) -> None:
+        """Give a decoded frame the stream's tags it leaves unspecified."""
+        for attr, value in self.stream_colors.items():
+            if int(getattr(frame, attr)) in _COLORS_UNSAID[attr]:
+                setattr(frame, attr, value)
 
     def close(self) -> None:
         """Close the container."""
@@ -254,6 +301,7 @@ class VideoSource:
             n += 1
             last_pts = frame.pts
             last_dur = frame.duration or 0
+            self.fill_colors(frame)
             return True
 
         def demuxer_skipped(packet: Any, said: str) -> None:
@@ -483,7 +531,7 @@ def open_video(path: Path, chroma_location: str | None = None) -> VideoSource:
             rate=stream.average_rate or stream.guessed_rate, codec=cc.codec.canonical_name,
             profile=profile,
             frames=int(stream.frames or 0), chroma_location=loc, chroma_location_known=known,
-            other_streams=others)
+            other_streams=others, stream_colors=said_colors(cc))
     except BaseException:
         container.close()
         raise
