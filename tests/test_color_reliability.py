@@ -416,3 +416,15 @@ def test_prores_preview_uses_colr_tags(tmp_path: Path) -> None:
              "--json")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["hdr"] is True
+
+
+def test_named_colour_space_resampled_in_its_own_primaries() -> None:
+    # A named PQ space was resampled in CIE XYZ, whose float32 matrix cancels on
+    # out-of-gamut signals (14 codes); OCIO reduces PQ → its own display-linear space to
+    # curves, so that space is used, as for tagged streams. HLG's OOTF mixes channels: XYZ.
+    ctx = color_context()
+    assert ctx.working_for(ctx.colorspace("Rec.2100-PQ - Display")) == (
+        "zbvideo: Linear bt2020 - Display-referred")
+    assert ctx.working_for(ctx.colorspace("Camera Rec.709")) == "Linear Rec.709 (sRGB)"
+    assert ctx.working_for(ctx.colorspace("Rec.2100-HLG - Display")) == (
+        "CIE XYZ-D65 - Display-referred")
