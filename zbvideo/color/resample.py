@@ -7,9 +7,12 @@ to float R'G'B' (:mod:`~zbvideo.color.convert`, chroma upsampled siting-aware), 
 linear light through OCIO, remaps the three channels through the job's
 full-resolution grid (the kernel of :mod:`zbvideo.warp`), converts back through
 OCIO and to planes of the *source's* pixel format, bit depth and tags (chroma
-downsampled by the exact inverse of the upsampling). Everything that depends on
-the job's settings (processors, chroma matrices) is made once, in the constructor;
-each grid set once, in :meth:`LinearFrameWarper.prepare_grids`.
+downsampled by the exact inverse of the upsampling). Out-of-gamut signals past
+the range OCIO's curves convert back (PQ above R' ≈ 1.547) are compressed into it
+first and expanded after (:class:`~zbvideo.color.processors.SignalCompander`).
+Everything that depends on the job's settings (processors, chroma matrices) is
+made once, in the constructor; each grid set once, in
+:meth:`LinearFrameWarper.prepare_grids`.
 
 Why: interpolating a gamma- or PQ-encoded signal averages code values, not
 light, so fine bright detail (a 1-px specular line, a grating) loses energy
@@ -39,7 +42,7 @@ import cv2
 import numpy as np
 
 from zbvideo.color.convert import ChromaResampler, YuvSpec, planes_to_rgb, rgb_to_planes
-from zbvideo.color.processors import ColorContext, apply_rgb, color_context
+from zbvideo.color.processors import ColorContext, SignalCompander, apply_rgb, color_context
 from zbvideo.color.tags import ColorTags, is_hdr
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid
@@ -170,6 +173,9 @@ class LinearFrameWarper:
         The resolved tags (the output keeps the input's tags as they were).
     assumptions : list of str
         What was assumed for unspecified tags (the job reports them once).
+    compander : SignalCompander or None
+        Keeps out-of-gamut signals inside the range the OCIO processors round-trip
+        (PQ's), or None where they need nothing.
     layouts : dict
         The plane layouts whose grids this warper takes: the full-resolution
         one only (``{(1, 1): FULL}``), since chroma is resampled at full resolution.
@@ -197,6 +203,9 @@ class LinearFrameWarper:
         exact = fmt.bits > 12  # OCIO's fast LUT paths are ≈2e-5 accurate: enough to 12 bits
         self._to_lin = self.context.processor(self.source_space, self.working_space, exact)
         self._from_lin = self.context.processor(self.working_space, self.source_space, exact)
+        # Out-of-gamut legal Y'CbCr past what the pair round-trips (PQ's half-float LUT).
+        self.compander: SignalCompander | None = self.context.compander(
+            self.source_space, self.working_space, exact)
         sub = self.spec.has_chroma and (fmt.sub_x > 1 or fmt.sub_y > 1)
         self._chroma_in = (ChromaResampler(self.in_width, self.in_height, fmt.sub_x, fmt.sub_y,
                                            chroma_location) if sub else None)
@@ -254,6 +263,8 @@ class LinearFrameWarper:
         w, h, ow, oh = self.in_width, self.in_height, self.out_width, self.out_height
         planes = [plane_view(src, p, w, h) for p in self._colour]
         rgb = planes_to_rgb(planes, self.spec, self._chroma_in)
+        if self.compander is not None:
+            self.compander.compress(rgb)
         apply_rgb(self._to_lin, rgb)
         out = remap_into(rgb, g.maps)  # filled after the clamp, which would move the fill
         out = np.ascontiguousarray(out.reshape(oh, ow, 3), dtype=np.float32)
@@ -261,6 +272,8 @@ class LinearFrameWarper:
             g.antiring.apply(rgb, out)
         fill_invalid(out, g.maps, self._rgb_fill)
         apply_rgb(self._from_lin, out)
+        if self.compander is not None:
+            self.compander.expand(out)
         dst_planes = [plane_view(dst, p, ow, oh) for p in self._colour]
         rgb_to_planes(out, self.spec, self._chroma_out, out=dst_planes)
         for p in self._alpha:
