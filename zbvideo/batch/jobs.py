@@ -37,9 +37,10 @@ from pathlib import Path
 from typing import Any
 
 import zbvideo
-from zbvideo.batch.manifest import MANIFEST_NAME, file_digest
+from zbvideo.batch.manifest import LOCK_NAME, MANIFEST_NAME, file_digest
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, ZbVideoError
+from zbvideo.io.output import TEMP_MARKER
 from zbvideo.jobspec import OPTIONS
 from zbvideo.presets import check_settings, load_preset, merge_settings
 
@@ -167,17 +168,13 @@ def load_jobs(path: str | Path) -> BatchPlan:
         raise ConfigError("no jobs: add [[job]] tables with an input", filename=src)
     tasks: list[Task] = []
     owner: dict[str, tuple[int, str]] = {}
+    checked: dict[tuple[str, ...], ZbVideoError | None] = {}
     for n, job in enumerate(jobs, start=1):
         where = f"{src}: [[job]] #{n}"
         settings = _job_settings(job, where, base)
         pattern = job["input"]
-        full = str(base / Path(pattern).expanduser())
-        matches = sorted(glob.glob(full, recursive=True)) if glob.has_magic(pattern) else (
-            [full] if os.path.exists(full) else [])
-        matches = [m for m in matches if os.path.isfile(m)]
-        if not matches:
-            raise ConfigError(f"{where}: input {pattern!r} matches no file (paths are relative "
-                              f"to {base})")
+        matches = _inputs(pattern, base, out, src.resolve(), where)
+        _check_files(job, settings, matches, src, n, checked)
         fp = _fingerprint(settings)
         given = job.get("output")
         if given is not None:
@@ -191,8 +188,7 @@ def load_jobs(path: str | Path) -> BatchPlan:
             if gp.is_absolute() or ".." in gp.parts:
                 raise ConfigError(f"{where}: 'output' = {given!r} must stay inside output_dir "
                                   "(no absolute path, no '..')")
-        for m in matches:
-            inp = Path(m).resolve()
+        for inp in matches:
             name = given if given is not None else output_name(inp, settings.get("codec"))
             target = (out / name).resolve()
             if not target.is_relative_to(out) or target == out or Path(name).name.startswith("."):
@@ -209,6 +205,114 @@ def load_jobs(path: str | Path) -> BatchPlan:
             owner[name] = (n, str(inp))
             tasks.append(Task(n, str(inp), str(target), settings, fp, name))
     return BatchPlan(src, out, tuple(tasks), workers)
+
+
+def _inputs(pattern: str, base: Path, out: Path, job_file: Path, where: str) -> list[Path]:
+    """The input files a job's ``input`` names: resolved, distinct, sorted.
+
+    An existing path is taken literally even if it looks like a glob (``clip[1].mp4``).
+    A glob's matches leave out everything that is the batch's own: files under
+    ``output_dir`` (also through symlinks), temporary files of unfinished outputs, the
+    manifest and lock, and the job file; two matches that are one file (a symlink to it)
+    count once.
+
+    Raises
+    ------
+    ConfigError
+        If nothing is left, the path is a directory, or a literal path lies inside
+        ``output_dir``.
+    """
+    full = base / Path(pattern).expanduser()
+    if os.path.exists(full):
+        if os.path.isdir(full):
+            raise ConfigError(f"{where}: input {pattern!r} is a directory ({full}); give its "
+                              f"files, e.g. input = \"{Path(pattern).as_posix()}/*.mp4\"")
+        inp = full.resolve()
+        if inp.is_relative_to(out):
+            raise ConfigError(f"{where}: input {pattern!r} ({inp}) is inside output_dir "
+                              f"{out}, where this batch writes: give an output_dir outside "
+                              "the inputs, or move the file")
+        if not inp.is_file():
+            raise ConfigError(f"{where}: input {pattern!r} ({inp}) is not a regular file")
+        return [inp]
+    if not glob.has_magic(pattern):
+        raise ConfigError(f"{where}: input {pattern!r} matches no file (paths are relative "
+                          f"to {base})")
+    found: set[Path] = set()
+    own = 0
+    for m in glob.glob(str(full), recursive=True):
+        if not os.path.isfile(m):
+            continue
+        inp = Path(m).resolve()
+        at = Path(os.path.realpath(os.path.dirname(m) or ".")) / os.path.basename(m)
+        if _is_own(inp, out, job_file) or _is_own(at, out, job_file):  # target or link
+            own += 1
+            continue
+        found.add(inp)
+    if not found:
+        why = f" but files of this batch ({own}: under output_dir {out}, temporary files, " \
+              "the manifest or the job file)" if own else ""
+        raise ConfigError(f"{where}: input {pattern!r} matches no file{why} (paths are "
+                          f"relative to {base})")
+    return sorted(found)
+
+
+def _is_own(path: Path, out: Path, job_file: Path) -> bool:
+    """Whether a matched file belongs to the batch itself rather than to its inputs."""
+    return (path.is_relative_to(out) or path == job_file or TEMP_MARKER in path.name
+            or path.name in (MANIFEST_NAME, LOCK_NAME)
+            or path.name.startswith(f"{MANIFEST_NAME}."))
+
+
+def _check_files(job: dict[str, Any], settings: dict[str, Any], inputs: list[Path], src: Path,
+                 n: int, checked: dict[tuple[str, ...], ZbVideoError | None]) -> None:
+    """Read the keyframe and lens files a job names, once per distinct file, at plan time.
+
+    ``checked`` caches each file's outcome across jobs. A keyframe file with a still
+    input is refused too (keyframes vary λ over time).
+
+    Raises
+    ------
+    ConfigError
+        Naming the job file, the ``[[job]]`` index, the key and the file's own error.
+    """
+    from zbvideo.io.calibration import load_calibration
+    from zbvideo.io.probe import is_still_image
+    from zbvideo.keyframes import Keyframes
+
+    loaders: dict[str, tuple[tuple[str, ...], Any]] = {}
+    if settings.get("keyframes"):
+        kf = settings["keyframes"]
+        loaders["keyframes"] = (("keyframes", kf), lambda: Keyframes.load(kf))
+    if settings.get("lens"):
+        lens, model = settings["lens"], settings.get("lens_model")
+        loaders["lens"] = (("lens", lens, str(model)), lambda: load_calibration(lens, model))
+    for key, (ident, load) in loaders.items():
+        if ident not in checked:
+            try:
+                load()
+                checked[ident] = None
+            except ZbVideoError as exc:
+                checked[ident] = exc
+            except Exception as exc:  # a reader's unexpected error: one line, as run_task does
+                checked[ident] = ConfigError(f"cannot be read ({type(exc).__name__}: {exc})",
+                                             filename=ident[1])
+        exc = checked[ident]
+        if exc is not None:
+            origin = "" if key in job else f" (from preset {job.get('preset')!r})"
+            raise ConfigError(f"[[job]] #{n}: {key!r}{origin}: {exc}", filename=src,
+                              key=key) from None
+    if "keyframes" in loaders:
+        for inp in inputs:
+            try:
+                still = is_still_image(inp)
+            except OSError:  # unreadable: that input fails with its own line at run time
+                continue
+            if still:
+                raise ConfigError(f"[[job]] #{n}: 'keyframes' vary λ over time and apply to "
+                                  f"video, but input {inp} is a still picture: give one "
+                                  "lambda for stills (a job of their own)", filename=src,
+                                  key="keyframes")
 
 
 def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]:
