@@ -245,7 +245,9 @@ def _open(path: Path) -> av.container.InputContainer:
     import av  # PyAV is imported when a file is read, not when the CLI starts
 
     try:
-        return av.open(str(path), "r")
+        # Tags that are not UTF-8 (damage, or an old muxer) are read with U+FFFD, not
+        # a UnicodeDecodeError.
+        return av.open(str(path), "r", metadata_errors="replace")
     except av.error.InvalidDataError:
         raise InputFileError(
             "not a media file FFmpeg can read (invalid data; is it truncated?)"

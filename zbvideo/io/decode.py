@@ -438,7 +438,9 @@ def open_video(path: Path, chroma_location: str | None = None) -> VideoSource:
     import av
 
     try:
-        container = av.open(str(path), "r")
+        # Tags that are not UTF-8 (damage, or an old muxer) are read with U+FFFD, not
+        # a UnicodeDecodeError.
+        container = av.open(str(path), "r", metadata_errors="replace")
     except av.error.FFmpegError as exc:
         raise InputFileError(f"not a readable video file ({exc.strerror or exc}); "
                              "it may be truncated or of an unsupported kind",
