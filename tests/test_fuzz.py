@@ -9,9 +9,10 @@ statuses"):
   returns 0, 1 or 2, never raises; when not 0, nothing exists under the output name and no
   temporary file is left;
 * damaged media (byte flips, zeroed spans, truncation of a small FFV1/MKV or H.264/MP4
-  clip) under ``--on-corrupt abort`` and ``skip``: exit 0, 1 or 2, one stderr line when not
-  0, no traceback, nothing under the output name on failure, no temporary file, and the
-  input file unchanged.
+  clip) under ``--on-corrupt abort`` and ``skip``: the same, and the input file unchanged.
+
+A failure prints one ``zbvideo: error:`` line; other stderr lines may only be zbvideo's
+warnings (damage the decoder concealed before the frame that stopped the job).
 
 Sizes are tiny (32x24 pictures, a few frames) and example counts bounded so the module
 stays within about a minute on two cores. Values known to fail today in another part of
@@ -341,6 +342,15 @@ def _leftovers(d: Path) -> list[str]:
 _run_count = iter(range(10 ** 9))
 
 
+def _one_error_line(stderr: str, args: object) -> None:
+    """A failure says one ``zbvideo: error:`` line; any other line is a warning of ours
+    (e.g. damage the decoder concealed before the frame that stopped the job)."""
+    lines = stderr.strip().splitlines()
+    assert sum(ln.startswith("zbvideo: error: ") for ln in lines) == 1, (args, stderr)
+    assert all(ln.startswith(("zbvideo: error: ", "zbvideo: warning: ")) for ln in lines), (
+        args, stderr)
+
+
 def _correct(run_main: Callable[..., CliResult], src: Path, out_dir: Path, ext: str,
              args: list[str]) -> CliResult:
     """Run ``correct`` and check the exit-status and output guarantees."""
@@ -354,8 +364,7 @@ def _correct(run_main: Callable[..., CliResult], src: Path, out_dir: Path, ext: 
         out.unlink()
     else:
         assert not os.path.lexists(out), (r.returncode, args, r.stderr)
-        errors = [ln for ln in r.stderr.splitlines() if ln.startswith("zbvideo: error:")]
-        assert len(errors) == 1, (args, r.stderr)
+        _one_error_line(r.stderr, args)
     return r
 
 
@@ -391,15 +400,14 @@ def test_correct_flag_values_still_open(media: dict[str, Path], tmp_path: Path,
     _correct(run_main, media["png"], tmp_path, ".png", ["--hfov=120", *args])
 
 
-@pytest.mark.xfail(strict=False, reason="issue 12 neighbour found by the fuzz test: "
-                                        "--pixel-aspect 1e-300 --framing fit raises "
-                                        "ValueError (flag range, cli12's area)")
-@pytest.mark.parametrize("aspect", ["1e-300"])
-def test_correct_extreme_pixel_aspect_with_fit(media: dict[str, Path], tmp_path: Path,
-                                               run_main: Callable[..., CliResult],
-                                               aspect: str) -> None:
-    _correct(run_main, media["png"], tmp_path, ".png",
-             ["--hfov=120", f"--pixel-aspect={aspect}", "--framing=fit"])
+@pytest.mark.parametrize("principal", ["40,12", "-5,12", "16,24", "16,23.9"])
+def test_fit_framing_with_the_principal_point_on_or_beyond_an_edge_is_one_line(
+        media: dict[str, Path], tmp_path: Path, run_main: Callable[..., CliResult],
+        principal: str) -> None:
+    """Found by the flags fuzz test: ``fit`` framing raised ValueError (an empty side)."""
+    r = _correct(run_main, media["png"], tmp_path, ".png",
+                 ["--hfov=120", f"--principal={principal}", "--framing=fit"])
+    assert r.returncode == 2 and "principal point" in r.stderr, r.stderr
 
 
 @pytest.mark.xfail(strict=False, reason="issue 12 neighbour found by the fuzz test: argparse "
@@ -444,10 +452,7 @@ def test_damaged_media_exit_0_1_or_2_and_never_touch_the_input(
     src = tmp_path / f"in{next(_run_count)}.{kind}"
     src.write_bytes(damaged)
     before = hashlib.sha256(damaged).hexdigest()
-    r = _correct(run_main, src, tmp_path, "." + kind,
-                 ["--hfov=120", f"--on-corrupt={policy}"])
-    if r.returncode != 0:
-        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    _correct(run_main, src, tmp_path, "." + kind, ["--hfov=120", f"--on-corrupt={policy}"])
     assert hashlib.sha256(src.read_bytes()).hexdigest() == before
     src.unlink()
 

@@ -156,13 +156,24 @@ def fit_zoom(cam: Camera, forward_plane: ForwardPlane) -> float:
     -------
     float
         The zoom (> 0), before any extra magnification.
+
+    Raises
+    ------
+    GeometryError
+        If no boundary sample lies on one side of the principal point (it is on or
+        beyond that edge of the picture).
     """
     (left, top), (right, _), (_, bottom), _ = cam.corners_xy()
     R = cam.corner_radius()
     bx, by, br = fit_boundary(cam)
     px, py = forward_plane(bx, by, br)
-    need = [R * px[px > 0].max() / right, R * px[px < 0].min() / left,
-            R * py[py > 0].max() / bottom, R * py[py < 0].min() / top]
+    sides = (px > 0, px < 0, py > 0, py < 0)
+    if not all(side.any() for side in sides):  # the principal point on or beyond an edge
+        raise GeometryError("fit framing needs the principal point inside the picture (it "
+                            "is on or beyond an edge): move it (--principal) or use another "
+                            "framing (corners, hfov)")
+    need = [R * px[sides[0]].max() / right, R * px[sides[1]].min() / left,
+            R * py[sides[2]].max() / bottom, R * py[sides[3]].min() / top]
     return float(max(need))
 
 

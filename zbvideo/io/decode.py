@@ -72,6 +72,10 @@ def probe_chroma_location(path: Path, stream_index: int) -> str | None:
     return loc if loc in CHROMA_LOCATIONS[1:] else None
 
 
+#: libav's AV_LOG_QUIET: below every level, so nothing is shown.
+_AV_LOG_QUIET = -8
+
+
 class _LibavDamage:
     """Error-level messages that FFmpeg's demuxer and decoder log while a file is read.
 
@@ -101,7 +105,10 @@ class _LibavDamage:
 
     def __exit__(self, *exc: object) -> None:
         self._capture.__exit__(None, None, None)
-        self._av.set_level(self._level)
+        # Not back to None: PyAV sets its threshold to None before it swaps the callback, so
+        # a frame-threaded decoder logging meanwhile compares ``level <= None`` and prints
+        # a TypeError traceback. AV_LOG_QUIET (-8) drops every message just the same.
+        self._av.set_level(_AV_LOG_QUIET if self._level is None else self._level)
 
     def take(self) -> dict[str, str]:
         """The new messages since the last call, joined per source: ``"demuxer"`` and
