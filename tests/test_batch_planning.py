@@ -235,3 +235,15 @@ def test_a_preset_s_missing_lens_file_is_refused_while_planning_naming_the_prese
     with pytest.raises(ConfigError, match=r"#1: 'lens' \(from preset '.*mine.toml'\): "
                                           r".*missing\.json: no such file"):
         load_jobs(_jobs(tmp_path, '[[job]]\ninput = "in/a.mkv"\npreset = "mine.toml"\n'))
+
+
+def test_tilde_of_an_unknown_user_is_a_literal_name(tmp_path: Path) -> None:
+    # Found by tests/test_fuzz.py: pathlib raised RuntimeError for "~0". Like a shell,
+    # zbvideo leaves "~user" of an unknown user as it is.
+    from zbvideo.batch import load_jobs
+
+    (tmp_path / "a.mkv").write_bytes(b"x")
+    (tmp_path / "jobs.toml").write_text('output_dir = "~no_such_user_0"\n[[job]]\n'
+                                        'input = "a.mkv"\nhfov = 120\n')
+    plan = load_jobs(tmp_path / "jobs.toml")
+    assert plan.output_dir == (tmp_path / "~no_such_user_0").resolve()

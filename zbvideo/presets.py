@@ -339,7 +339,7 @@ def parse_preset(text: str, path: Path, origin: str = "file") -> Preset:
             raise ConfigError("[lens] needs file = \"calibration.json\" (a Gyroflow "
                               "profile or OpenCV calibration, relative to the preset)",
                               filename=src)
-        lf = Path(check_setting("lens", lens["file"], f"{src}: [lens]")).expanduser()
+        lf = Path(os.path.expanduser(check_setting("lens", lens["file"], f"{src}: [lens]")))
         settings["lens"] = str(lf if lf.is_absolute() else path.parent / lf)
         if "model" in lens:
             settings["lens_model"] = check_setting("lens_model", lens["model"], f"{src}: [lens]")
@@ -357,7 +357,7 @@ def parse_preset(text: str, path: Path, origin: str = "file") -> Preset:
             settings[k] = check_setting(k, v, where)
     _check_exclusive(settings, src)
     if "keyframes" in settings:
-        kf = Path(settings["keyframes"]).expanduser()
+        kf = Path(os.path.expanduser(settings["keyframes"]))
         settings["keyframes"] = str(kf if kf.is_absolute() else path.parent / kf)
     return Preset(path.stem, path, origin, desc.strip(), settings, text)
 
@@ -378,8 +378,8 @@ def preset_dirs() -> list[tuple[Path, str]]:
     dirs: list[tuple[Path, str]] = []
     env = os.environ.get("ZBVIDEO_PRESETS")
     if env:
-        dirs += [(Path(d).expanduser(), "user") for d in env.split(os.pathsep) if d]
-    xdg = os.environ.get("XDG_CONFIG_HOME") or str(Path("~/.config").expanduser())
+        dirs += [(Path(os.path.expanduser(d)), "user") for d in env.split(os.pathsep) if d]
+    xdg = os.environ.get("XDG_CONFIG_HOME") or str(Path(os.path.expanduser("~/.config")))
     dirs.append((Path(xdg) / "zbvideo" / "presets", "user"))
     dirs.append((shipped_dir(), "shipped"))
     return dirs
@@ -409,7 +409,7 @@ def find_preset(name: str) -> Path:
     ConfigError
         Listing the available presets when the name is unknown.
     """
-    p = Path(name).expanduser()
+    p = Path(os.path.expanduser(name))
     if p.suffix == ".toml" or os.sep in name or (os.altsep and os.altsep in name):
         if not p.is_file():
             raise ConfigError("preset file not found", filename=p)

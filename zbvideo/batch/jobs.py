@@ -159,7 +159,7 @@ def load_jobs(path: str | Path) -> BatchPlan:
     if not isinstance(out_dir, str) or not out_dir.strip():
         raise ConfigError("output_dir must be given, a directory name "
                           "(relative to the job file), e.g. output_dir = \"out\"", filename=src)
-    out = (base / Path(out_dir).expanduser()).resolve()
+    out = (base / Path(os.path.expanduser(out_dir))).resolve()
     workers = data.get("workers")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):
@@ -223,7 +223,7 @@ def _inputs(pattern: str, base: Path, out: Path, job_file: Path, where: str) -> 
         If nothing is left, the path is a directory, or a literal path lies inside
         ``output_dir``.
     """
-    full = base / Path(pattern).expanduser()
+    full = base / Path(os.path.expanduser(pattern))
     if os.path.exists(full):
         if os.path.isdir(full):
             raise ConfigError(f"{where}: input {pattern!r} is a directory ({full}); give its "
@@ -330,7 +330,7 @@ def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]
     explicit = check_settings({k: v for k, v in job.items() if k in SETTINGS}, where)
     for k in _PATH_SETTINGS:
         if k in explicit:
-            p = Path(explicit[k]).expanduser()
+            p = Path(os.path.expanduser(explicit[k]))
             explicit[k] = str(p if p.is_absolute() else base / p)
     preset = None
     if "preset" in job:
@@ -338,7 +338,7 @@ def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]
         if not isinstance(name, str) or not name:
             raise ConfigError(f"{where}: 'preset' must be a preset name or file")
         if name.endswith(".toml") or os.sep in name:
-            name = str(base / Path(name).expanduser())
+            name = str(base / Path(os.path.expanduser(name)))
         try:
             preset = load_preset(name).settings
         except ZbVideoError as exc:
@@ -346,7 +346,7 @@ def _job_settings(job: dict[str, Any], where: str, base: Path) -> dict[str, Any]
     options = {k: OPTIONS[k].check(v, f"{where}: {k!r}") for k, v in job.items() if k in OPTIONS}
     cfg = options.get("ocio_config")
     if cfg is not None and not cfg.startswith("ocio://"):
-        p = Path(cfg).expanduser()
+        p = Path(os.path.expanduser(cfg))
         p = p if p.is_absolute() else base / p
         if not p.is_file():
             raise ConfigError(f"{where}: 'ocio_config' {cfg!r} is not a file ({p}); give an "
