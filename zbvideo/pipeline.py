@@ -46,9 +46,17 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from zbvideo.errors import DecodeError, InvalidArgumentError, ZbVideoError
 from zbvideo.io.decode import VideoSource, open_video
-from zbvideo.io.encode import EncoderSettings, VideoOutput, open_video_output
+from zbvideo.io.encode import (
+    EncoderSettings,
+    VideoOutput,
+    check_encoder,
+    default_encoder,
+    open_video_output,
+)
 from zbvideo.io.frames import FrameWarper, copy_frame_props
 from zbvideo.io.output import atomic_output, check_container, check_input, check_output
 from zbvideo.jobspec import VideoOptions
@@ -141,7 +149,18 @@ class _Job:
         self.source = source
         self.opts = opts
         self.out_path = out_path
+        # Sizes, memory and encoder settings are checked before any grid or output.
+        fmt = source.fmt
+        bpp = sum(np.dtype(pl.dtype).itemsize * pl.channels / (pl.sub_x * pl.sub_y)
+                  for pl in fmt.planes)
+        correction.check_size(source.width, source.height, filename=source.path,
+                              in_bytes_per_pixel=bpp, frames_held=2 * opts.queue_size + 4,
+                              grid_sets=1 if opts.keyframes is None else 3)
         self.tf = correction.transform(source.width, source.height, float(source.pixel_aspect))
+        if out_path is not None:
+            encoder = opts.codec or default_encoder(source.codec, fmt)
+            check_encoder(encoder, fmt, (self.tf.width, self.tf.height), crf=opts.crf,
+                          preset=opts.encoder_preset, pix_fmt=opts.pix_fmt)
         self.correction = correction
         self.color: dict[str, Any] = {"resample_in": "signal"}
         col = opts.color

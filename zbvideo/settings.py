@@ -28,19 +28,22 @@ from zbvideo.geometry.grid import RemapGrid
 from zbvideo.geometry.lens import Calibration
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Crop, Framing, ViewTransform
+from zbvideo.limits import check_job_size
 from zbvideo.maps.static import build_grid
 from zbvideo.warp import Interp, remap_plane
 
 if TYPE_CHECKING:
     from zbvideo.geometry.optimal import RadialProfile
 
-__all__ = ["DEFAULT_INTERP", "DEFAULT_LAMBDA", "Correction", "Profile", "correct_image",
-           "optimal_profile_cached", "parse_size"]
+__all__ = ["DEFAULT_INTERP", "DEFAULT_LAMBDA", "MAX_ZOOM", "Correction", "Profile",
+           "correct_image", "optimal_profile_cached", "parse_size"]
 
 #: λ when none is given: the stereographic (direct-view) correction of the paper's figures.
 DEFAULT_LAMBDA = 0.0
 #: Interpolation when none is given.
 DEFAULT_INTERP = Interp.CUBIC
+#: ``zoom`` lies in ``[1/MAX_ZOOM, MAX_ZOOM]`` (beyond, the picture is a dot or one pixel).
+MAX_ZOOM = 1000.0
 
 
 class Profile(StrEnum):
@@ -131,6 +134,12 @@ class Correction:
     profile: Profile = Profile.EQ1
 
     def __post_init__(self) -> None:
+        zoom = self.zoom
+        if not (isinstance(zoom, (int, float)) and math.isfinite(zoom)
+                and 1.0 / MAX_ZOOM <= zoom <= MAX_ZOOM):
+            raise InvalidArgumentError(
+                f"--zoom {zoom!r} is outside [{1 / MAX_ZOOM:g}, {MAX_ZOOM:g}]: give a "
+                "magnification such as 0.5 (smaller) or 2 (larger)")
         if self.lens is not None and self.camera.is_set:
             raise InvalidArgumentError(
                 "--lens gives the focal length from the calibration: drop --hfov/--vfov/--dfov/"
@@ -164,14 +173,52 @@ class Correction:
         """A copy with another camera spec."""
         return replace(self, camera=camera)
 
+    def output_size(self, width: int, height: int) -> tuple[int, int]:
+        """The output ``(width, height)`` for a ``width × height`` input (pixels).
+
+        ``out_size`` when given, else the crop's size rounded, else the input's
+        (as :class:`~zbvideo.geometry.transform.ViewTransform` resolves it).
+        """
+        if self.out_size is not None:
+            return int(self.out_size[0]), int(self.out_size[1])
+        if self.crop is not None:
+            return max(1, round(self.crop.width)), max(1, round(self.crop.height))
+        return int(width), int(height)
+
+    def check_size(self, width: int, height: int, **memory: Any) -> None:
+        """Refuse the job for a ``width × height`` input before anything is built.
+
+        The crop must overlap the corrected picture, and the input and output
+        must fit OpenCV's remap and the memory available
+        (:func:`~zbvideo.limits.check_job_size`, which takes ``memory``'s keywords:
+        bytes per pixel, frames held).
+
+        Raises
+        ------
+        InvalidArgumentError
+            Naming the size or the crop and what to do.
+        """
+        c = self.crop
+        if c is not None and (c.x >= width or c.y >= height or c.x + c.width <= 0
+                              or c.y + c.height <= 0):
+            raise InvalidArgumentError(
+                f"--crop {c.x:g},{c.y:g},{c.width:g},{c.height:g} lies wholly outside the "
+                f"{width}x{height} corrected picture: give a rectangle that overlaps "
+                f"0,0,{width},{height}")
+        check_job_size((int(width), int(height)), self.output_size(width, height), **memory)
+
     def transform(self, width: int, height: int, pixel_aspect: float = 1.0) -> ViewTransform:
         """Resolve against a picture of ``width × height`` pixels.
+
+        The sizes are checked first (:meth:`check_size`), before any grid.
 
         Raises
         ------
         GeometryError, InvalidArgumentError
-            If the focal length is missing or a value is out of range.
+            If the focal length is missing, a value is out of range, the crop
+            misses the picture or the pictures are too large (see :meth:`check_size`).
         """
+        self.check_size(width, height)
         if self.lens is not None:
             # The calibration knows the pixel aspect; the principal point is its own.
             lens = self.lens.lens_for(width, height)

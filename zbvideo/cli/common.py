@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import fcntl
+import io
 import json
+import os
 import sys
 from typing import Any
 
 from zbvideo.color.options import ColorOptions
-from zbvideo.errors import InvalidArgumentError
+from zbvideo.errors import InvalidArgumentError, ZbVideoError
 from zbvideo.geometry.lens import model_names
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing
@@ -16,8 +19,8 @@ from zbvideo.jobspec import OPTIONS, JobSpec, color_from_settings, job_from_sett
 from zbvideo.settings import DEFAULT_INTERP, DEFAULT_LAMBDA
 from zbvideo.warp import Interp
 
-__all__ = ["add_color_args", "add_geometry_args", "add_job_options", "color_options_from_args",
-           "job_from_args", "print_json", "settings_from_args"]
+__all__ = ["add_color_args", "add_geometry_args", "add_job_options", "check_stdout",
+           "color_options_from_args", "job_from_args", "print_json", "settings_from_args"]
 
 
 def _pair(text: str, what: str) -> tuple[float, float]:
@@ -185,6 +188,44 @@ def color_options_from_args(args: argparse.Namespace) -> ColorOptions:
     return color_from_settings(_option_settings(args))
 
 
+def check_stdout() -> None:
+    """Refuse ``--json`` before any work when standard output cannot be written.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Standard output is closed (``>&-``) or open for reading only.
+    """
+    ok = sys.stdout is not None
+    if ok:
+        try:
+            fd = sys.stdout.fileno()
+            ok = (fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE) != os.O_RDONLY
+        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            ok = not isinstance(sys.stdout, io.TextIOWrapper)  # a replaced stream (tests): fine
+    if not ok:
+        raise InvalidArgumentError("--json prints the summary on standard output, which is "
+                                   "closed or read-only: redirect it to a file (> summary.json) "
+                                   "or drop --json")
+
+
 def print_json(obj: Any) -> None:
-    """Print one JSON document on stdout."""
-    sys.stdout.write(json.dumps(obj, indent=None, sort_keys=True, default=str) + "\n")
+    """Print one JSON document on stdout.
+
+    Raises
+    ------
+    ZbVideoError
+        Standard output failed after the work was done (exit status 1; the
+        outputs written stay). A closed pipe (``BrokenPipeError``) passes through.
+    """
+    text = json.dumps(obj, indent=None, sort_keys=True, default=str) + "\n"
+    try:
+        if sys.stdout is None:
+            raise OSError("standard output is closed")
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        raise
+    except (OSError, ValueError) as exc:
+        raise ZbVideoError(f"the JSON summary could not be written to standard output ({exc}); "
+                           "the outputs are complete") from None

@@ -65,6 +65,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:  # pragma: no cover - signals can only be set from the main thread
         previous = None
     try:
+        if getattr(args, "json", False):
+            from zbvideo.cli.common import check_stdout
+
+            check_stdout()  # before any work: a summary that cannot be printed is refused
         return int(args.func(args) or 0)
     except ZbVideoError as exc:
         sys.stderr.write(f"zbvideo: error: {exc}\n")

@@ -38,6 +38,10 @@ def _check_fov(name: str, deg: float) -> float:
     return math.radians(deg)
 
 
+#: The pixel aspect ratio lies in ``[1/MAX_PIXEL_ASPECT, MAX_PIXEL_ASPECT]``.
+MAX_PIXEL_ASPECT = 100.0
+
+
 def _check_positive(name: str, value: float) -> None:
     if not (math.isfinite(value) and value > 0.0):
         raise InvalidArgumentError(f"{name} {value!r} must be a positive number")
@@ -83,6 +87,17 @@ class Camera:
     ) -> Camera:
         _check_size(width, height)
         _check_positive("pixel aspect ratio", pixel_aspect)
+        if not 1.0 / MAX_PIXEL_ASPECT <= pixel_aspect <= MAX_PIXEL_ASPECT:
+            raise InvalidArgumentError(
+                f"pixel aspect ratio {pixel_aspect!r} is outside [{1 / MAX_PIXEL_ASPECT:g}, "
+                f"{MAX_PIXEL_ASPECT:g}]: give the width/height of one pixel (e.g. 2 for 2:1 "
+                "anamorphic, 1 for square pixels)")
+        if principal is not None:
+            px, py = principal
+            if not (-0.5 <= px <= width - 0.5 and -0.5 <= py <= height - 0.5):
+                raise InvalidArgumentError(
+                    f"principal point ({px:g}, {py:g}) lies outside the {width}x{height} "
+                    f"picture: give X,Y within 0..{width - 1},0..{height - 1} (pixel centres)")
         cx, cy = principal if principal is not None else ((width - 1) / 2.0, (height - 1) / 2.0)
         return Camera(int(width), int(height), fy / pixel_aspect, fy, float(cx), float(cy))
 

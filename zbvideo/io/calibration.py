@@ -27,15 +27,16 @@ inside the frame ...) raises :class:`~zbvideo.errors.InputFileError` or
 
 from __future__ import annotations
 
-import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from zbvideo.errors import GeometryError, InputFileError
+from zbvideo.configfile import MAX_CONFIG_INT, parse_json, read_config_text
+from zbvideo.errors import ConfigError, GeometryError, InputFileError
 from zbvideo.geometry.lens import (
     Calibration,
     Lens,
@@ -78,40 +79,69 @@ def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> 
     """
     p = check_input(path)
     override = model_class(model) if model is not None else None
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{p}: cannot be read as a text calibration file ({exc})") from None
+    # Regular files only, bounded in size, UTF-8 (a BOM is fine): ConfigError naming the file.
+    text = read_config_text(p, "lens file").removeprefix("\ufeff")
     head = text.lstrip()[:1]
     if head == "{":
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputFileError(f"{p}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+        doc = _parse_json(p, text)
         if isinstance(doc, dict) and ("fisheye_params" in doc or "calib_dimension" in doc):
             return _gyroflow(p, doc, override)
         if isinstance(doc, dict) and "camera_matrix" in doc:
             return _opencv(p, _JsonNode(doc), override)
         raise InputFileError(
-            f"{p}: JSON without 'fisheye_params'/'calib_dimension' (Gyroflow) or "
-            "'camera_matrix' (OpenCV): not a lens calibration"
-        )
+            "JSON without 'fisheye_params'/'calib_dimension' (Gyroflow) or "
+            "'camera_matrix' (OpenCV): not a lens calibration", filename=p)
     return _opencv(p, _read_filestorage(p, text), override)
+
+
+#: A JSON key followed by an integer of more digits than a float holds exactly.
+_HUGE_INT = re.compile(r'"([^"\\]{1,64})"\s*:\s*\[?\s*-?\d{17,}')
+#: A NaN or infinity outside a string (JSON has none; Python's json module writes them).
+_CONSTANT = re.compile(r'[:\[,]\s*(NaN|-?Infinity)\b')
+#: A JSON object key.
+_KEY = re.compile(r'"([^"\\]{1,64})"\s*:')
+
+
+def _parse_json(p: Path, text: str) -> Any:
+    """The JSON document (:func:`~zbvideo.configfile.parse_json`: no NaN, no huge integers).
+
+    Raises
+    ------
+    InputFileError
+        Not valid JSON, naming the file (and the key of an integer too large).
+    """
+    try:
+        return parse_json(text, str(p), "lens file")
+    except ConfigError as exc:
+        huge = _HUGE_INT.search(text)
+        if huge is not None:
+            raise InputFileError(f"'{huge.group(1)}' is an integer too large (more than "
+                                 f"{MAX_CONFIG_INT}); give a sensible number", filename=p,
+                                 key=huge.group(1)) from None
+        const = _CONSTANT.search(text)
+        if const is not None:  # Python's json writes NaN: a value problem, named as such
+            keys = _KEY.findall(text, 0, const.start())
+            key = keys[-1] if keys else None
+            where = f"'{key}' holds" if key else "the file holds"
+            raise GeometryError(f"{where} {const.group(1)}: NaN or infinite values are not "
+                                "usable; fix the calibration", filename=p, key=key) from None
+        why = exc.__context__ if isinstance(exc.__context__, ValueError) else exc.message
+        raise InputFileError(f"not valid JSON ({why})", filename=p) from None
 
 
 # -- Gyroflow -----------------------------------------------------------------------------
 def _gyroflow(p: Path, doc: dict[str, Any], override: type[LensModel] | None) -> Calibration:
     dim = doc.get("calib_dimension")
     if not isinstance(dim, dict) or "w" not in dim or "h" not in dim:
-        raise InputFileError(f"{p}: Gyroflow profile without 'calib_dimension' {{w, h}}: the "
-                             "size the calibration was made at is needed")
+        raise InputFileError("Gyroflow profile without 'calib_dimension' {w, h}: the "
+                             "size the calibration was made at is needed", filename=p)
     width = _int(p, "calib_dimension.w", dim["w"])
     height = _int(p, "calib_dimension.h", dim["h"])
     for key in ("input_horizontal_stretch", "input_vertical_stretch"):
         val = doc.get(key, 1.0)
         if val is not None and _num(p, key, val) != 1.0:
-            raise InputFileError(f"{p}: '{key}' = {val}: stretched (anamorphic) Gyroflow "
-                                 "profiles are not supported")
+            raise InputFileError(f"'{key}' = {val}: stretched (anamorphic) Gyroflow "
+                                 "profiles are not supported", filename=p, key=key)
     name = str(doc.get("distortion_model") or "").lower()
     mid = doc.get("distortion_model_id", 0)
     # Gyroflow's flag for OpenCV's standard model, whose values are under calib_params.
@@ -119,21 +149,25 @@ def _gyroflow(p: Path, doc: dict[str, Any], override: type[LensModel] | None) ->
     found = file_model("gyroflow", "opencv_standard" if standard else name or "opencv_fisheye")
     if found is None or (not standard and mid not in (0, None)):
         raise InputFileError(
-            f"{p}: Gyroflow distortion model {name or mid!r} is not supported (only "
-            f"{' and '.join(file_model_names('gyroflow'))} are)"
-        )
+            f"Gyroflow distortion model {name or mid!r} is not supported (only "
+            f"{' and '.join(file_model_names('gyroflow'))} are)", filename=p)
     key = "calib_params" if standard else "fisheye_params"
     params = doc.get(key)
     if not isinstance(params, dict):
-        raise InputFileError(f"{p}: Gyroflow profile without '{key}'")
+        raise InputFileError(f"Gyroflow profile without '{key}'", filename=p, key=key)
     for k in ("camera_matrix", "distortion_coeffs"):
         if k not in params or params[k] in (None, []):
-            raise InputFileError(f"{p}: Gyroflow profile without '{key}.{k}'")
+            raise InputFileError(f"Gyroflow profile without '{key}.{k}'", filename=p)
     kmat = _matrix(p, f"{key}.camera_matrix", params["camera_matrix"], (3, 3))
     dist = _vector(p, f"{key}.distortion_coeffs", params["distortion_coeffs"])
     lens = _lens(p, override or found, width, height, kmat, dist)
     crops: list[tuple[int, int, float]] = []
-    for item in doc.get("compatible_settings") or []:
+    settings = doc.get("compatible_settings") or []
+    if not isinstance(settings, list):
+        raise InputFileError(f"'compatible_settings' = {settings!r} is not a list of "
+                             "{width, height, crop} entries: fix it or remove the key",
+                             filename=p, key="compatible_settings")
+    for item in settings:
         if isinstance(item, dict) and "width" in item and "height" in item:
             crop = item.get("crop", 1.0)
             crop = 1.0 if crop is None else _num(p, "compatible_settings[].crop", crop)
@@ -204,16 +238,18 @@ def _read_filestorage(p: Path, text: str) -> _CvNode:
     except (cv2.error, SystemError) as exc:  # SystemError: cv2's parser on arbitrary text
         text_ = str(exc.__cause__ or exc).strip()
         msg = text_.splitlines()[-1].split("error: ", 1)[-1] if text_ else "parse error"
-        raise InputFileError(f"{p}: not a readable OpenCV YAML/JSON/XML file ({msg})") from None
+        raise InputFileError(f"not a readable OpenCV YAML/JSON/XML file ({msg})",
+                             filename=p) from None
     if not ok:
-        raise InputFileError(f"{p}: not a readable OpenCV YAML/JSON/XML file")
+        raise InputFileError("not a readable OpenCV YAML/JSON/XML file", filename=p)
     return _CvNode(fs.root(), fs)
 
 
 def _opencv(p: Path, root: _JsonNode | _CvNode, override: type[LensModel] | None) -> Calibration:
     node = root.get("camera_matrix")
     if node is None:
-        raise InputFileError(f"{p}: no 'camera_matrix' key: not an OpenCV camera calibration")
+        raise InputFileError("no 'camera_matrix' key: not an OpenCV camera calibration",
+                             filename=p)
     kmat = _matrix(p, "camera_matrix", node.to_python(), (3, 3))
     dist_node, dist_key = None, _DIST_KEYS[0]
     for k in _DIST_KEYS:
@@ -222,14 +258,15 @@ def _opencv(p: Path, root: _JsonNode | _CvNode, override: type[LensModel] | None
             dist_key = k
             break
     if dist_node is None:
-        raise InputFileError(f"{p}: no 'distortion_coefficients' key (the lens's distortion)")
+        raise InputFileError("no 'distortion_coefficients' key (the lens's distortion)",
+                             filename=p)
     dist = _vector(p, dist_key, dist_node.to_python())
     size = []
     for k in ("image_width", "image_height"):
         n = root.get(k)
         if n is None:
-            raise InputFileError(f"{p}: no '{k}' key: the size the calibration was made at is "
-                                 "needed to scale it to the footage")
+            raise InputFileError(f"no '{k}' key: the size the calibration was made at is "
+                                 "needed to scale it to the footage", filename=p)
         size.append(_int(p, k, n.to_python()))
     m = root.get("distortion_model")
     model = override or _opencv_model(p, m.to_python() if m is not None else None, dist.size)
@@ -241,39 +278,43 @@ def _opencv_model(p: Path, name: Any, count: int) -> type[LensModel]:
     known = ", ".join(model_names(parametric=True))
     if name is not None:
         if not isinstance(name, str):
-            raise InputFileError(f"{p}: 'distortion_model' must be a name (one of {known})")
+            raise InputFileError(f"'distortion_model' must be a name (one of {known})", filename=p)
         found = file_model("opencv", name, general=True)
         if found is None:
-            raise InputFileError(f"{p}: 'distortion_model' {name!r} is not one of {known}")
+            raise InputFileError(f"'distortion_model' {name!r} is not one of {known}", filename=p)
         return found
     fits = [c for c in map(model_class, model_names(parametric=True)) if c.accepts(count)]
     if len(fits) == 1:
         return fits[0]
     if not fits:
-        raise InputFileError(f"{p}: {count} distortion coefficients fit none of the lens "
-                             f"models ({known}): add 'distortion_model' to the file")
+        raise InputFileError(f"{count} distortion coefficients fit none of the lens "
+                             f"models ({known}): add 'distortion_model' to the file", filename=p)
     which = " or ".join(f"{c.name} ({', '.join(c.param_names[:count])})" for c in fits)
     raise InputFileError(
-        f"{p}: {count} distortion coefficients could be {which}: add 'distortion_model: "
+        f"{count} distortion coefficients could be {which}: add 'distortion_model: "
         f"{fits[0].name}' (or {' or '.join(c.name for c in fits[1:])}) to the file, or pass "
-        "--lens-model"
-    )
+        "--lens-model", filename=p)
 
 
 # -- value checks --------------------------------------------------------------------------------
 def _num(p: Path, key: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise GeometryError(f"{p}: '{key}' = {value!r} is not a number")
+        raise GeometryError(f"'{key}' = {value!r} is not a number", filename=p, key=key)
     v = float(value)
     if not math.isfinite(v):
-        raise GeometryError(f"{p}: '{key}' = {value!r} is not a finite number")
+        raise GeometryError(f"'{key}' = {value!r} is not a finite number", filename=p, key=key)
     return v
+
+
+#: Largest picture side, pixels, a calibration may state (far beyond any sensor).
+_MAX_SIDE = 1 << 20
 
 
 def _int(p: Path, key: str, value: Any) -> int:
     v = _num(p, key, value)
-    if v != int(v) or v < 1:
-        raise GeometryError(f"{p}: '{key}' = {value!r} must be a positive whole number of pixels")
+    if v != int(v) or not 1 <= v <= _MAX_SIDE:
+        raise GeometryError(f"'{key}' = {value!r} must be a positive whole number of pixels "
+                            f"(at most {_MAX_SIDE})", filename=p, key=key)
     return int(v)
 
 
@@ -281,21 +322,22 @@ def _array(p: Path, key: str, value: Any) -> np.ndarray:
     """A ROS/opencv-matrix map ``{rows, cols, data}`` or a (nested) list → float array."""
     if isinstance(value, dict):
         if "data" not in value:
-            raise GeometryError(f"{p}: '{key}' has no 'data'")
+            raise GeometryError(f"'{key}' has no 'data'", filename=p, key=key)
         data = _array(p, key, value["data"]).ravel()
         rows, cols = value.get("rows"), value.get("cols")
         if rows is not None and cols is not None:
             r, c = _int(p, f"{key}.rows", rows), _int(p, f"{key}.cols", cols)
             if r * c != data.size:
-                raise GeometryError(f"{p}: '{key}' says {r}x{c} but holds {data.size} values")
+                raise GeometryError(f"'{key}' says {r}x{c} but holds {data.size} values",
+                                    filename=p, key=key)
             return data.reshape(r, c)
         return data
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
-        raise GeometryError(f"{p}: '{key}' is not a matrix of numbers") from None
+        raise GeometryError(f"'{key}' is not a matrix of numbers", filename=p, key=key) from None
     if arr.dtype != np.float64 or arr.size == 0:
-        raise GeometryError(f"{p}: '{key}' is empty or not numeric")
+        raise GeometryError(f"'{key}' is empty or not numeric", filename=p, key=key)
     return arr
 
 
@@ -304,25 +346,25 @@ def _matrix(p: Path, key: str, value: Any, shape: tuple[int, int]) -> np.ndarray
     if arr.size == shape[0] * shape[1] and arr.ndim == 1:
         arr = arr.reshape(shape)
     if arr.shape != shape:
-        raise GeometryError(f"{p}: '{key}' must be {shape[0]}x{shape[1]}, got "
-                            f"{'x'.join(str(s) for s in arr.shape)}")
+        raise GeometryError(f"'{key}' must be {shape[0]}x{shape[1]}, got "
+                            f"{'x'.join(str(s) for s in arr.shape)}", filename=p, key=key)
     if not np.all(np.isfinite(arr)):
-        raise GeometryError(f"{p}: '{key}' holds NaN or infinite values")
+        raise GeometryError(f"'{key}' holds NaN or infinite values", filename=p, key=key)
     if arr[0, 1] != 0.0 or arr[1, 0] != 0.0 or arr[2, 0] != 0.0 or arr[2, 1] != 0.0 \
             or arr[2, 2] != 1.0:
-        raise GeometryError(f"{p}: '{key}' is not a camera matrix [[fx, 0, cx], [0, fy, cy], "
-                            "[0, 0, 1]] (skew is not supported)")
+        raise GeometryError(f"'{key}' is not a camera matrix [[fx, 0, cx], [0, fy, cy], "
+                            "[0, 0, 1]] (skew is not supported)", filename=p, key=key)
     return arr
 
 
 def _vector(p: Path, key: str, value: Any) -> np.ndarray:
     arr = _array(p, key, value)
     if arr.ndim > 2 or (arr.ndim == 2 and min(arr.shape) != 1):
-        raise GeometryError(f"{p}: '{key}' must be one row or column of coefficients, got "
-                            f"{'x'.join(str(s) for s in arr.shape)}")
+        raise GeometryError(f"'{key}' must be one row or column of coefficients, got "
+                            f"{'x'.join(str(s) for s in arr.shape)}", filename=p, key=key)
     arr = arr.ravel()
     if not np.all(np.isfinite(arr)):
-        raise GeometryError(f"{p}: '{key}' holds NaN or infinite values")
+        raise GeometryError(f"'{key}' holds NaN or infinite values", filename=p, key=key)
     return arr
 
 

@@ -58,10 +58,14 @@ if TYPE_CHECKING:
     from zbvideo.io.decode import VideoSource
 
 __all__ = [
+    "CRF_RANGES",
     "ENCODER_DEFAULTS",
+    "ENCODER_MAX_SIZE",
+    "ENCODER_PRESETS",
     "EncoderDefaults",
     "EncoderSettings",
     "VideoOutput",
+    "check_encoder",
     "choose_pix_fmt",
     "default_encoder",
     "encode_error",
@@ -110,6 +114,38 @@ ENCODER_DEFAULTS: dict[str, EncoderDefaults] = {
 }
 
 _PRORES_PROFILES = {"proxy", "lt", "standard", "hq", "4444", "4444xq"}
+
+_X26X_PRESETS = ("ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow",
+                 "slower", "veryslow", "placebo")
+
+#: ``--encoder-preset`` values each encoder takes (vp9: libvpx's deadline; prores: profile).
+ENCODER_PRESETS: dict[str, tuple[str, ...]] = {
+    "libx264": _X26X_PRESETS,
+    "libx265": _X26X_PRESETS,
+    "libsvtav1": tuple(str(i) for i in range(14)),
+    "libvpx-vp9": ("good", "best", "realtime"),
+    "prores_ks": tuple(sorted(_PRORES_PROFILES)),
+    "ffv1": (),
+}
+
+#: ``--crf`` range (inclusive) of each encoder that has one.
+CRF_RANGES: dict[str, tuple[int, int]] = {
+    "libx264": (0, 51),
+    "libx265": (0, 51),
+    "libsvtav1": (0, 63),
+    "libvpx-vp9": (0, 63),
+    "libaom-av1": (0, 63),
+}
+
+#: Largest ``(width, height)`` each encoder opens (x264, SVT-AV1, libvpx refuse more).
+ENCODER_MAX_SIZE: dict[str, tuple[int, int]] = {
+    "libx264": (16384, 16384),
+    "libsvtav1": (16384, 8704),
+    "libvpx-vp9": (16384, 16384),
+}
+
+#: Encoders that need whole chroma samples: width and height divisible by the subsampling.
+_WHOLE_CHROMA = ("libx264", "libx265")
 
 
 def default_encoder(input_codec: str, fmt: FrameFormat) -> str:
@@ -291,15 +327,11 @@ def encoder_settings(
     opts = dict(defaults.options)
     if encoder == "libvpx-vp9" and "row-mt" in opts:
         opts["threads"] = str(threads) if threads else opts.get("threads", "0")
-    if crf is not None and defaults.crf is None and encoder in ENCODER_DEFAULTS:
-        why = "lossless" if encoder == "ffv1" else "quality by profile"
-        raise InvalidArgumentError(f"--crf does not apply to {encoder} ({why})")
+    _check_crf(encoder, crf)
     use_crf = crf if crf is not None else defaults.crf
     if use_crf is not None:
-        if not 0 <= use_crf <= 63:
-            raise InvalidArgumentError(f"--crf {use_crf} is out of range (0–51 for x264/x265, "
-                                       "0–63 for SVT-AV1 and VP9)")
         opts["crf"] = str(use_crf)
+    _check_preset(encoder, preset)
     use_preset = preset if preset is not None else defaults.preset
     if use_preset is not None:
         if encoder == "libvpx-vp9":
@@ -334,6 +366,86 @@ def encoder_settings(
         warnings.append(f"{encoder} cannot write HDR {' and '.join(lost)}; the output lacks it "
                         "(use --codec libx265 or libsvtav1 to keep it)")
     return EncoderSettings(encoder, pix_fmt, opts, use_crf, use_preset, tuple(warnings))
+
+
+def _check_crf(encoder: str, crf: int | None) -> None:
+    """Refuse a ``--crf`` the encoder lacks or that lies outside its range."""
+    if crf is None:
+        return
+    if isinstance(crf, bool) or not isinstance(crf, int):
+        raise InvalidArgumentError(f"--crf {crf!r} is not a whole number")
+    rng = CRF_RANGES.get(encoder)
+    if rng is None:
+        why = {"ffv1": " (lossless)", "prores_ks": " (quality by profile: --encoder-preset)"}
+        takes = ", ".join(f"{e} {a}–{b}" for e, (a, b) in CRF_RANGES.items())
+        raise InvalidArgumentError(f"--crf does not apply to {encoder}{why.get(encoder, '')}; "
+                                   f"drop it, or choose an encoder that has one ({takes})")
+    lo, hi = rng
+    if not lo <= crf <= hi:
+        raise InvalidArgumentError(f"--crf {crf} is outside {encoder}'s range {lo}–{hi}: give a "
+                                   f"value from {lo} (best) to {hi}")
+
+
+def _check_preset(encoder: str, preset: str | None) -> None:
+    """Refuse an ``--encoder-preset`` the encoder does not take (the message lists its own)."""
+    if preset is None or encoder not in ENCODER_PRESETS:
+        return
+    allowed = ENCODER_PRESETS[encoder]
+    if not allowed:
+        raise InvalidArgumentError(f"--encoder-preset does not apply to {encoder} (it has no "
+                                   "presets): drop it")
+    if preset not in allowed:
+        what = {"libvpx-vp9": "deadline", "prores_ks": "profile"}.get(encoder, "preset")
+        raise InvalidArgumentError(f"--encoder-preset {preset!r} is not a {encoder} {what}; "
+                                   f"give one of {', '.join(allowed)}")
+
+
+def check_encoder(encoder: str, src: FrameFormat, size: tuple[int, int], *,
+                  crf: int | None = None, preset: str | None = None,
+                  pix_fmt: str | None = None) -> EncoderSettings:
+    """Check before any work that the encoder will open: settings, pixel format and size.
+
+    Parameters
+    ----------
+    encoder : str
+        FFmpeg encoder name.
+    src : FrameFormat
+        The input's pixel format.
+    size : (int, int)
+        The output's ``(width, height)``, pixels.
+    crf, preset, pix_fmt
+        As for :func:`encoder_settings`.
+
+    Returns
+    -------
+    EncoderSettings
+        The settings as :func:`encoder_settings` resolves them (without HDR metadata).
+
+    Raises
+    ------
+    InvalidArgumentError
+        An unknown encoder, a crf outside its range (or for an encoder without
+        one), a preset it lacks, a pixel format it does not take, a size beyond
+        its limit, or an odd size its chroma subsampling cannot hold.
+    """
+    enc = encoder_settings(encoder, src, crf=crf, preset=preset, pix_fmt=pix_fmt)
+    w, h = size
+    cap = ENCODER_MAX_SIZE.get(encoder)
+    if cap is not None and (w > cap[0] or h > cap[1]):
+        raise InvalidArgumentError(
+            f"{encoder} encodes pictures of at most {cap[0]}x{cap[1]} px, not {w}x{h}; give a "
+            "smaller --size or --crop, or another --codec (libx265, ffv1)")
+    if encoder in _WHOLE_CHROMA and enc.pix_fmt in SUPPORTED_FORMATS:
+        fmt = frame_format(enc.pix_fmt)
+        for name, n, sub in (("width", w, fmt.sub_x), ("height", h, fmt.sub_y)):
+            if n % sub:
+                even = n + sub - n % sub
+                raise InvalidArgumentError(
+                    f"the output {name} {n} is not a multiple of {sub}, which {encoder} needs "
+                    f"for {enc.pix_fmt}: give an even --size (e.g. "
+                    f"{even if name == 'width' else w}x{even if name == 'height' else h}) or a "
+                    "4:4:4 --pix-fmt (e.g. yuv444p)")
+    return enc
 
 
 # -- the output file ---------------------------------------------------------------------------
