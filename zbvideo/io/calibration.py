@@ -102,6 +102,22 @@ _CONSTANT = re.compile(r'[:\[,]\s*(NaN|-?Infinity)\b')
 _KEY = re.compile(r'"([^"\\]{1,64})"\s*:')
 
 
+def _key_path(text: str, pos: int, key: str) -> str:
+    """The dotted path of ``key`` at ``pos`` in JSON text (``calib_dimension.w``)."""
+    stack: list[str | None] = []
+    last: str | None = None
+    for m in re.finditer(r'"((?:[^"\\]|\\.)*)"\s*:|[{}\[\]]', text[:pos]):
+        tok = m.group(0)
+        if tok in "{[":
+            stack.append(last)
+            last = None
+        elif tok in "}]":
+            last = stack.pop() if stack else None
+        else:
+            last = m.group(1)
+    return ".".join([k for k in stack if k] + [key])
+
+
 def _parse_json(p: Path, text: str) -> Any:
     """The JSON document (:func:`~zbvideo.configfile.parse_json`: no NaN, no huge integers).
 
@@ -115,9 +131,10 @@ def _parse_json(p: Path, text: str) -> Any:
     except ConfigError as exc:
         huge = _HUGE_INT.search(text)
         if huge is not None:
-            raise InputFileError(f"'{huge.group(1)}' is an integer too large (more than "
+            key = _key_path(text, huge.start(), huge.group(1))
+            raise InputFileError(f"'{key}' is an integer too large (more than "
                                  f"{MAX_CONFIG_INT}); give a sensible number", filename=p,
-                                 key=huge.group(1)) from None
+                                 key=key) from None
         const = _CONSTANT.search(text)
         if const is not None:  # Python's json writes NaN: a value problem, named as such
             keys = _KEY.findall(text, 0, const.start())

@@ -223,6 +223,10 @@ class VideoSource:
             return DecodeError(after + reason, filename=self.path, frame=n)
 
         dropped: set[int] = set()  # pts of frames already counted as skipped
+        sent: list[int] = []  # pts of the video packets demuxed (not marked discard)
+        returned: set[int] = set()  # pts of the frames the decoder returned
+        demuxer_lost = 0  # frames counted as skipped where the demuxer skipped data
+        discarded = 0  # video packets the container marks discard (edit lists)
 
         def skip(pts: int | None, damage: str) -> None:
             nonlocal n
@@ -236,6 +240,8 @@ class VideoSource:
 
         def check(frame: Any) -> bool:
             nonlocal last_pts, last_dur, n
+            if frame.pts is not None:
+                returned.add(frame.pts)
             damage = None
             if frame.pts in pending:
                 damage = pending.pop(frame.pts)
@@ -265,6 +271,8 @@ class VideoSource:
             gap = 1
             if last_packet is not None and packet.pts is not None and packet_dur > 0:
                 gap = max(1, round((packet.pts - last_packet) / packet_dur) - 1)
+            nonlocal demuxer_lost
+            demuxer_lost += gap
             for _ in range(gap):
                 skip(None, damage)
 
@@ -325,6 +333,10 @@ class VideoSource:
                         demuxer_skipped(packet, said["demuxer"])
                     if packet.pts is not None and packet.size:
                         last_packet, packet_dur = packet.pts, packet.duration or packet_dur
+                        if packet.is_discard:  # before an edit list's start: not shown
+                            discarded += 1
+                        else:
+                            sent.append(packet.pts)
                     frames = decode(packet)
                     taken(damage.take(), packet)
                     prev = packet
@@ -342,13 +354,28 @@ class VideoSource:
                         yield "frame", frame
                 for pts, msg in pending.items():  # logged, but the frame never came
                     skip(pts, msg)
+                # Packets the decoder returned no picture for: damage inside a complete file
+                # (the demuxer read on to its end), not a truncated one.
+                # Frame-threaded decoders may name a later packet for a failed frame: count
+                # no more than the frames missing against the packets.
+                missing = len(sent) - (n - demuxer_lost)
+                lost = [q for q in sent if q not in returned and q not in dropped][:max(0, missing)]
+                if lost:
+                    damage = (f"the decoder returned no picture for {len(lost)} of the "
+                              f"{len(sent)} video packets (the first at pts {lost[0]}, "
+                              f"{self._seconds(lost[0])} s); the file is damaged there (pass "
+                              "--on-corrupt skip to keep what decodes)")
+                    for q in lost:
+                        skip(q, damage)
+                    last_dur = packet_dur
+                    last_pts = max(q for q in (last_pts, *lost) if q is not None)
             if concealed and on_warning is not None:
                 pts, msg = concealed[0]
                 near = "" if pts is None else f" near pts {pts} ({self._seconds(pts)} s)"
                 more = f" and {len(concealed) - 1} more time(s)" if len(concealed) > 1 else ""
                 on_warning(f"{self.path}: the decoder reported damage{near} ({msg}){more}; "
                            "frames there were kept as the decoder concealed them")
-            short = self._truncation(n, last_pts, last_dur)
+            short = self._truncation(n + discarded, last_pts, last_dur)
             if short is not None:
                 if on_corrupt == "skip":
                     if on_warning is not None:
