@@ -13,9 +13,10 @@ parts of its own layer or lower ones, never higher ones:
 
 ==  =========================================  ===========================================
  0  root, errors, configfile, progress,        independent: the package's lazy names, the
-    stages, synth                              exception tree, config-file reading, the
+    stages, synth, limits                      exception tree, config-file reading, the
                                                progress bar, the pipeline's queues and
-                                               stage clocks, synthetic test scenes
+                                               stage clocks, synthetic test scenes, the
+                                               up-front size and memory checks
  1  geometry                                   pure maths (never PyAV)
  2  keyframes                                  the λ keyframe file and ``LambdaTrack``
  3  maps                                       every remap grid, ``GridSource`` (never PyAV)
@@ -59,7 +60,7 @@ PACKAGE = Path(zbvideo.geometry.__file__).resolve().parent.parent
 
 #: Parts by layer, lowest first (see the module docstring).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("root", "errors", "configfile", "progress", "stages", "synth"),
+    ("root", "errors", "configfile", "progress", "stages", "synth", "limits"),
     ("geometry",),
     ("keyframes",),
     ("maps",),

@@ -200,9 +200,13 @@ def check_stdout() -> None:
     if ok:
         try:
             fd = sys.stdout.fileno()
-            ok = (fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE) != os.O_RDONLY
         except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
-            ok = not isinstance(sys.stdout, io.TextIOWrapper)  # a replaced stream (tests): fine
+            fd = None  # a stream in memory (a caller's, or a test's capture): writable
+        if fd is not None:
+            try:
+                ok = (fcntl.fcntl(fd, fcntl.F_GETFL) & os.O_ACCMODE) != os.O_RDONLY
+            except OSError:  # the descriptor is closed
+                ok = False
     if not ok:
         raise InvalidArgumentError("--json prints the summary on standard output, which is "
                                    "closed or read-only: redirect it to a file (> summary.json) "
