@@ -15,9 +15,8 @@ A failure prints one ``zbvideo: error:`` line; other stderr lines may only be zb
 warnings (damage the decoder concealed before the frame that stopped the job).
 
 Sizes are tiny (32x24 pictures, a few frames) and example counts bounded so the module
-stays within about a minute on two cores. Values known to fail today in another part of
-issue 12 (flag ranges, picture sizes) are fuzzed in their own tests marked ``xfail``
-(not strict), so the main tests keep guarding everything else.
+stays within about a minute on two cores. Values that failed when this module was written
+(flag ranges, picture sizes, "--FLAG=--") are fuzzed in their own tests below.
 """
 
 from __future__ import annotations
@@ -267,9 +266,6 @@ def test_lens_files_load_or_raise_a_zbvideo_error(tmp_path: Path, text: str) -> 
                        (InputFileError, ConfigError, GeometryError))
 
 
-@pytest.mark.xfail(strict=False, reason="issue 12 #18 (Gyroflow compatible_settings not a "
-                                        "list: TypeError), io/calibration.py, fixed in branch "
-                                        "cli12")
 @pytest.mark.parametrize("value", [5, 1.0, True])
 def test_lens_compatible_settings_not_a_list(tmp_path: Path, value: object) -> None:
     doc = json.loads((LENSES / "GoPro_HERO9_Black_Wide_16by9.json").read_text())
@@ -306,8 +302,8 @@ def _pair(a: st.SearchStrategy[object], b: st.SearchStrategy[object], sep: str
     return st.builds(lambda x, y: f"{x}{sep}{y}", a, b)
 
 
-#: Flag values the guarantees hold for today (magnitudes bounded where other parts of issue
-#: 12 are still open; those ranges are fuzzed by the xfail tests further down).
+#: Flag values for the main fuzz test (magnitudes bounded so each example stays fast: huge
+#: sizes and crops are tried by the explicit tests further down).
 _FLAGS: dict[str, st.SearchStrategy[str]] = {
     "--hfov": _num_text(_floats),
     "--lambda": _num_text(_floats),
@@ -391,10 +387,8 @@ _OPEN = [
 ]
 
 
-@pytest.mark.xfail(strict=False, reason="issue 12 #8/#9/#16 (tiny --zoom, huge --size and "
-                                        "--crop), fixed in branch cli12")
 @pytest.mark.parametrize("args", _OPEN)
-def test_correct_flag_values_still_open(media: dict[str, Path], tmp_path: Path,
+def test_correct_flag_values_at_the_limits(media: dict[str, Path], tmp_path: Path,
                                         run_main: Callable[..., CliResult],
                                         args: list[str]) -> None:
     _correct(run_main, media["png"], tmp_path, ".png", ["--hfov=120", *args])
@@ -410,15 +404,13 @@ def test_fit_framing_with_the_principal_point_on_or_beyond_an_edge_is_one_line(
     assert r.returncode == 2 and "principal point" in r.stderr, r.stderr
 
 
-@pytest.mark.xfail(strict=False, reason="issue 12 neighbour found by the fuzz test: argparse "
-                                        "gives [] for --FLAG=-- (TypeError, AttributeError, "
-                                        "ValueError tracebacks), CLI option checks (cli12)")
 @pytest.mark.parametrize("flag", ["--hfov", "--zoom", "--lambda", "--interp", "--principal",
                                   "--lambda-at"])
 def test_correct_flag_given_a_double_dash(media: dict[str, Path], tmp_path: Path,
                                           run_main: Callable[..., CliResult],
                                           flag: str) -> None:
-    _correct(run_main, media["png"], tmp_path, ".png", ["--hfov=120", f"{flag}=--"])
+    r = _correct(run_main, media["png"], tmp_path, ".png", ["--hfov=120", f"{flag}=--"])
+    assert r.returncode == 2 and "expected a value, not '--'" in r.stderr, r.stderr
 
 
 # -- damaged media ------------------------------------------------------------------------------

@@ -26,6 +26,14 @@ __all__ = ["build_parser", "main"]
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit status 2."""
 
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> object:
+        # Python 3.11's argparse turns "--flag=--" into an empty list for a one-value flag
+        # (then a traceback further on); it is a missing value.
+        if action.nargs is None and action.option_strings and arg_strings == ["--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected a value, "
+                       "not '--'")
+        return super()._get_values(action, arg_strings)
+
     def error(self, message: str) -> None:  # type: ignore[override]
         sys.stderr.write(f"zbvideo: error: {message} (see zbvideo {self.prog.split()[-1]} -h)\n"
                          if " " in self.prog else f"zbvideo: error: {message} (see zbvideo -h)\n")
