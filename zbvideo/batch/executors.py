@@ -9,7 +9,6 @@ Executors map it over tasks and yield ``(task, result)`` as tasks finish.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import multiprocessing
 import os
 import signal
@@ -23,18 +22,11 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from zbvideo.batch.jobs import Task
+from zbvideo.batch.manifest import sha256_of
 from zbvideo.errors import InvalidArgumentError, ZbVideoError
 
 __all__ = ["DaskExecutor", "Executor", "InlineExecutor", "LocalExecutor", "dask_security",
            "run_task", "scheduler_warning"]
-
-
-def _sha256(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def run_task(task: Task) -> dict[str, Any]:
@@ -69,7 +61,7 @@ def run_task(task: Task) -> dict[str, Any]:
         except ZbVideoError:
             md5 = []  # a still format FFmpeg cannot demux: the SHA-256 still verifies it
         return {"status": "ok", "frames": frames, "size": os.path.getsize(task.output),
-                "sha256": _sha256(task.output), "frame_md5": md5,
+                "sha256": sha256_of(task.output), "frame_md5": md5,
                 "seconds": round(time.perf_counter() - t0, 3)}
     except ZbVideoError as exc:  # named after the input unless the error names it already
         names_input = exc.filename is not None and os.path.abspath(exc.filename) == task.input

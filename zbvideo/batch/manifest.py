@@ -22,11 +22,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from zbvideo.errors import OutputFileError
+from zbvideo.io.output import fsync_dir
 
 if TYPE_CHECKING:
     from zbvideo.batch.jobs import Task
 
-__all__ = ["LOCK_NAME", "MANIFEST_NAME", "Manifest", "OutputLock", "file_digest"]
+__all__ = ["LOCK_NAME", "MANIFEST_NAME", "Manifest", "OutputLock", "file_digest", "sha256_of"]
 
 #: The manifest's name inside the output directory.
 MANIFEST_NAME = ".zbvideo-batch.json"
@@ -40,18 +41,23 @@ _MAX_MANIFEST = 256 << 20
 _NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
 
 
-def file_digest(path: str | os.PathLike[str]) -> str:
-    """SHA-256 (hex) of a file's bytes, or ``"missing"`` if it cannot be read."""
+def sha256_of(path: str | os.PathLike[str]) -> str:
+    """SHA-256 (hex) of a file's bytes; OSError when it cannot be read."""
     import hashlib
 
     h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def file_digest(path: str | os.PathLike[str]) -> str:
+    """:func:`sha256_of`, or ``"missing"`` if the file cannot be read."""
     try:
-        with open(path, "rb") as fh:
-            for block in iter(lambda: fh.read(1 << 20), b""):
-                h.update(block)
+        return sha256_of(path)
     except OSError:
         return "missing"
-    return h.hexdigest()
 
 
 def write_file_atomically(path: Path, data: bytes) -> None:
@@ -80,12 +86,7 @@ def write_file_atomically(path: Path, data: bytes) -> None:
         raise OutputFileError(f"cannot write ({exc.strerror or exc}); free some disk "
                               "space or check the directory, then rerun the batch",
                               filename=path) from None
-    with contextlib.suppress(OSError):
-        dfd = os.open(path.parent, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
+    fsync_dir(path.parent)
 
 
 def _read_manifest(path: Path) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from pathlib import Path
 from zbvideo.errors import InputFileError, InvalidArgumentError, OutputFileError
 
 __all__ = ["TEMP_MARKER", "atomic_output", "check_container", "check_input", "check_output",
-           "output_format", "temp_pattern"]
+           "fsync_dir", "output_format", "temp_pattern"]
 
 
 def check_input(path: str | os.PathLike[str]) -> Path:
@@ -143,7 +143,7 @@ def _place(tmp: Path, target: Path, replace: bool) -> None:
     tmp.unlink()
 
 
-def _fsync_dir(directory: Path) -> None:
+def fsync_dir(directory: Path) -> None:
     """Make a rename in ``directory`` durable (no-op where directories cannot be opened)."""
     with contextlib.suppress(OSError, AttributeError):
         fd = os.open(directory, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
@@ -195,7 +195,7 @@ def atomic_output(target: str | os.PathLike[str], replace: bool = True) -> Itera
         # mkstemp makes the file private (0600); give it the mode a plain open() would.
         os.chmod(tmp_path, 0o666 & ~_umask())
         _place(tmp_path, target, replace)
-        _fsync_dir(parent)
+        fsync_dir(parent)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp_path.unlink()
