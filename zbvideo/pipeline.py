@@ -11,8 +11,10 @@ flat whatever the clip's length:
    through grids built once per job (:class:`~zbvideo.io.frames.FrameWarper`;
    ``cv2.remap`` releases the GIL and uses OpenCV's threads);
 3. an *encode* thread encodes the frames (input time base, every frame's own
-   pts: VFR stays VFR and a non-zero first pts stays) and muxes them with
-   the copied packets.
+   pts: VFR stays VFR and a non-zero first pts stays; a start before 0, which no
+   output container shows, moves every stream later by the same amount, with a
+   warning: :func:`~zbvideo.io.encode.start_shift`) and muxes them with the copied
+   packets.
 
 Kept from the input: colour tags (primaries, transfer, matrix, range; chroma
 location when known), HDR static metadata (written by encoders that can, see
@@ -98,8 +100,9 @@ def correct_video(src: str | Path, dst: str | Path | None, correction: Correctio
         ``frames`` (frames corrected), ``frames_skipped``, ``seconds`` (wall),
         ``fps``, ``streams`` (one entry per input stream: encoded, copied or
         dropped), ``grids_built``, ``codec`` (encoder, None with null),
-        ``pix_fmt`` (output), ``input_pix_fmt``, ``crf``, ``preset``, ``width``,
-        ``height``, ``chroma_location``, ``on_corrupt``, ``warnings``,
+        ``start_shift_s`` (seconds every stream was moved later because the input
+        starts before 0, else None), ``pix_fmt`` (output), ``input_pix_fmt``, ``crf``,
+        ``preset``, ``width``, ``height``, ``chroma_location``, ``on_corrupt``, ``warnings``,
         ``correction``, ``stages`` (wall seconds each thread spent working and
         waiting: ``decode``, ``remap`` and, unless null, ``encode``, each with
         ``busy_s``, ``wait_input_s``, ``wait_output_s``; the stage that waits
@@ -176,6 +179,7 @@ class _Job:
         self.streams: list[dict[str, Any]] = []
         self.enc: EncoderSettings | None = None
         self.pts_synthesized = 0
+        self.start_shift: Fraction | None = None  # seconds every stream was moved later
         self._next_pts = 0
         if not source.chroma_location_known and source.fmt.sub_x * source.fmt.sub_y > 1:
             self.warnings_note = (f"chroma location not known (ffprobe not found or the stream "
@@ -232,6 +236,7 @@ class _Job:
             "frames": self.frames,
             "frames_skipped": len(self.skipped),
             "pts_synthesized": self.pts_synthesized,
+            "start_shift_s": None if self.start_shift is None else float(self.start_shift),
             "skipped": [{"frame": i, "pts": p} for i, p in self.skipped],
             "streams": self.streams,
             "grids_built": grids.get("grids_built", 0),
@@ -300,6 +305,8 @@ class _Job:
                     codec=o.codec, crf=o.crf, preset=o.encoder_preset, pix_fmt=o.pix_fmt,
                     threads=o.encoder_threads, copy_streams=o.copy_streams, warn=self._warn)
                 self.enc, self.streams = out.settings, out.streams
+                if out.shift is not None:
+                    self.start_shift = out.shift.seconds
                 enc_thread = threading.Thread(
                     target=self._encode_loop, args=(q_out, stop, out),
                     name="zbvideo-encode", daemon=True)

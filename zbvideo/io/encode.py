@@ -32,7 +32,9 @@ The output file: :func:`open_video_output` opens the container with the
 video stream and the copied streams (:mod:`zbvideo.io.streams`) and returns a
 :class:`VideoOutput` to encode frames into. It holds the encoders' and
 muxers' quirks: FFV1 stores the pixel aspect from each frame (frames then go
-through a ``setsar`` filter), VP9 has no field for it (a warning), the display
+through a ``setsar`` filter), the stream's own pixel aspect is set for the muxer
+(:mod:`zbvideo.io.avfields`: Matroska's display size; VP9, ProRes and AV1 have no
+field for it, so only the container keeps it, else a warning), the display
 matrix goes on the stream, and a muxer that refuses the header while the
 output holds data or attachment streams is retried once without them.
 """
@@ -49,6 +51,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from zbvideo.errors import EncodeError, InvalidArgumentError
+from zbvideo.io.avfields import set_stream_sample_aspect
 from zbvideo.io.frames import SUPPORTED_FORMATS, FrameFormat, frame_format
 from zbvideo.io.hdr import HdrMetadata
 from zbvideo.io.output import output_format
@@ -64,6 +67,7 @@ __all__ = [
     "ENCODER_PRESETS",
     "EncoderDefaults",
     "EncoderSettings",
+    "StartShift",
     "VideoOutput",
     "check_encoder",
     "choose_pix_fmt",
@@ -71,6 +75,7 @@ __all__ = [
     "encode_error",
     "encoder_settings",
     "open_video_output",
+    "start_shift",
 ]
 
 
@@ -143,6 +148,14 @@ ENCODER_MAX_SIZE: dict[str, tuple[int, int]] = {
     "libsvtav1": (16384, 8704),
     "libvpx-vp9": (16384, 16384),
 }
+
+#: Muxers that store a stream's pixel aspect (MP4/MOV ``pasp`` from the codec parameters,
+#: Matroska/WebM display size from the stream's own field).
+_SAR_CONTAINERS = ("matroska", "webm", "mp4", "mov", "nut", "avi")
+
+#: Encoders whose bitstream states the pixel aspect for the whole stream (readers take it
+#: from the decoder whatever the container says).
+_SAR_IN_BITSTREAM = ("libx264", "libx265")
 
 #: Encoders that need whole chroma samples: width and height divisible by the subsampling.
 _WHOLE_CHROMA = ("libx264", "libx265")
@@ -491,6 +504,59 @@ class _SarTagger:
         return self.graph.pull()
 
 
+@dataclass(frozen=True)
+class StartShift:
+    """How far every stream's timestamps are moved so that none starts before 0.
+
+    Attributes
+    ----------
+    seconds : Fraction
+        The shift, seconds (> 0): minus the earliest start of the streams written.
+    video : int
+        The shift in the video's time base (ticks added to each frame's pts).
+    copied : dict of int to int
+        Input stream index → the shift in that stream's time base (added to each
+        copied packet's pts and dts).
+    """
+
+    seconds: Fraction
+    video: int
+    copied: dict[int, int]
+
+
+def start_shift(source: VideoSource, first_pts: int | None,
+                copied: list[Any]) -> StartShift | None:
+    """The shift that starts the output at 0 when the input starts before 0, else None.
+
+    No output container zbvideo writes shows a picture before time 0: MP4 and MOV keep
+    negative timestamps but their edit list hides every frame before 0, and Matroska's
+    cluster timestamps are unsigned (FFmpeg's muxer moves every stream on by itself).
+    So, as ``ffmpeg`` does, every stream is moved by the same amount: all frames are
+    kept and the streams stay in sync.
+
+    Parameters
+    ----------
+    source : VideoSource
+        The input.
+    first_pts : int or None
+        The first decoded video frame's pts, in the video's time base.
+    copied : list of av.stream.Stream
+        The input streams copied into the output (their ``start_time`` counts).
+    """
+    starts: list[Fraction] = []
+    if first_pts is not None:
+        starts.append(first_pts * source.time_base)
+    for st in copied:
+        if st.start_time is not None and st.time_base:
+            starts.append(st.start_time * Fraction(st.time_base))
+    if not starts or min(starts) >= 0:
+        return None
+    shift = -min(starts)
+    return StartShift(shift, round(shift / source.time_base),
+                      {st.index: round(shift / Fraction(st.time_base)) for st in copied
+                       if st.time_base})
+
+
 class VideoOutput:
     """An open output file: the container, its video stream and the copied streams.
 
@@ -515,13 +581,15 @@ class VideoOutput:
 
     def __init__(self, container: Any, stream: Any, copy_map: dict[int, Any],
                  settings: EncoderSettings, streams: list[dict[str, Any]],
-                 tag_sar: Fraction | None, target: Path | None) -> None:
+                 tag_sar: Fraction | None, target: Path | None,
+                 shift: StartShift | None = None) -> None:
         self.container = container
         self.stream = stream
         self.copy_map = copy_map
         self.settings = settings
         self.streams = streams
         self.target = target
+        self.shift = shift
         self._sar = _SarTagger(tag_sar) if tag_sar is not None else None
 
     def error(self, exc: BaseException, where: str) -> EncodeError:
@@ -532,6 +600,8 @@ class VideoOutput:
         """Encode and mux frame ``index`` (0-based) of the output."""
         where = f"encoding frame {index} (pts {frame.pts})"
         try:
+            if self.shift is not None and frame.pts is not None:
+                frame.pts += self.shift.video
             if self._sar is not None:
                 frame = self._sar(frame)
             self.container.mux(self.stream.encode(frame))
@@ -543,7 +613,13 @@ class VideoOutput:
         ost = self.copy_map.get(packet.stream.index)
         if ost is None:
             return
+        ticks = 0 if self.shift is None else self.shift.copied.get(packet.stream.index, 0)
         packet.stream = ost
+        if ticks:
+            if packet.pts is not None:
+                packet.pts += ticks
+            if packet.dts is not None:
+                packet.dts += ticks
         try:
             self.container.mux(packet)
         except Exception as exc:
@@ -669,11 +745,21 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
         warnings: list[str] = []
         cc.sample_aspect_ratio = s.pixel_aspect
         # FFV1 stores the pixel aspect from each frame, which PyAV cannot set
-        # directly: frames then go through a setsar filter. VP9 has no field for it.
+        # directly: frames then go through a setsar filter. The container's own field
+        # (Matroska's display size: from the stream, not the codec) is set as ffmpeg does.
         tag_sar = s.pixel_aspect if encoder == "ffv1" and s.pixel_aspect != 1 else None
-        if encoder == "libvpx-vp9" and s.pixel_aspect != 1:
-            warnings.append(f"libvpx-vp9 cannot store the pixel aspect {s.pixel_aspect}; "
-                            "the output shows square pixels (use another --codec)")
+        if s.pixel_aspect != 1:
+            kept = set_stream_sample_aspect(vs, s.pixel_aspect)
+            fmt_name = out.format.name
+            in_container = fmt_name in ("mp4", "mov") or (kept and fmt_name in _SAR_CONTAINERS)
+            if not in_container and encoder == "ffv1":
+                warnings.append(f"the {fmt_name} output's track does not get the pixel aspect "
+                                f"{s.pixel_aspect}, only its frames do (players reading the "
+                                "track show square pixels)")
+            elif not in_container and encoder not in _SAR_IN_BITSTREAM:
+                warnings.append(f"{encoder} cannot store the pixel aspect {s.pixel_aspect} "
+                                f"and the {fmt_name} output holds none; the output shows "
+                                "square pixels (use .mkv, .mp4 or .mov, or another --codec)")
         cc.color_primaries = first.color_primaries
         cc.color_trc = first.color_trc
         cc.colorspace = first.colorspace
@@ -693,6 +779,13 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
             if tc is not None and "timecode" not in {k.lower() for k in vs.metadata}:
                 vs.metadata["timecode"] = tc
         cmap, report = add_copy_streams(out, copies, skip_data=skip_data)
+        shift = start_shift(s, first.pts, [st for st in copies if st.index in cmap])
+        if shift is not None:
+            warnings.append(
+                f"{s.path}: the input starts at {float(-shift.seconds):.3f} s; a "
+                f"{out.format.name} output cannot show anything before 0 s, so every stream "
+                f"is moved {float(shift.seconds):.3f} s later (all frames kept, streams in "
+                "sync, as ffmpeg does)")
         by_index = {r.index: r for r in report}
         for st in s.container.streams:
             if st.index == s.stream.index:
@@ -713,7 +806,7 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
             raise _HeaderRejected(err, had_data and not skip_data) from None
         for w in warnings:
             warn(w)
-        return VideoOutput(out, vs, dict(cmap), enc, streams, tag_sar, target)
+        return VideoOutput(out, vs, dict(cmap), enc, streams, tag_sar, target, shift)
     except BaseException:
         out.close()
         raise
