@@ -132,6 +132,194 @@ class _LibavDamage:
 
 _AT_SECONDS = re.compile(r"\bat (\d+(?:\.\d+)?) seconds\b")
 
+
+class _DamageTracker:
+    """One decoding pass's account of damage, and the ``--on-corrupt`` policy applied to it.
+
+    :meth:`VideoSource.packets_and_frames` tells it each video packet demuxed
+    (:meth:`demuxed`), decodes through it (:meth:`decode`), hands it what libav logged
+    (:meth:`decoder_said`, :meth:`demuxer_skipped`), asks it about each decoded frame
+    (:meth:`accept`), and at the end lets it count what never came (:meth:`finish`) and
+    say what was concealed or cut short (:meth:`report`). Under ``"abort"`` any damage
+    raises a :class:`~zbvideo.errors.DecodeError`; under ``"skip"`` a damaged frame is
+    counted (``on_skip``) and dropped.
+
+    Attributes
+    ----------
+    n : int
+        Frames so far: passed on, or counted as skipped (the index of the next frame).
+    last_pts, last_dur : int or None, int
+        The pts and duration of the last frame passed on (video time base).
+    """
+
+    def __init__(self, source: VideoSource, on_corrupt: str,
+                 on_skip: Callable[[int, int | None], None] | None) -> None:
+        self.source = source
+        self.on_corrupt = on_corrupt
+        self.on_skip = on_skip
+        self.n = 0
+        self.last_pts: int | None = None
+        self.last_dur = 0
+        self.last_packet: int | None = None  # pts of the last video packet demuxed
+        self.packet_dur = 0
+        self.pending: dict[int | None, str] = {}  # pts the decoder logged damage for -> msg
+        self.concealed: list[tuple[int | None, str]] = []  # damage logged, no frame named
+        self.dropped: set[int] = set()  # pts of frames already counted as skipped
+        self.sent: list[int] = []  # pts of the video packets demuxed (not marked discard)
+        self.returned: set[int] = set()  # pts of the frames the decoder returned
+        self.demuxer_lost = 0  # frames counted as skipped where the demuxer skipped data
+        self.discarded = 0  # video packets the container marks discard (edit lists)
+
+    def failed(self, reason: str) -> DecodeError:
+        """The DecodeError for ``reason`` at the current frame (after the last good pts)."""
+        after = "" if self.last_pts is None else (
+            f"after pts {self.last_pts} ({self.source._seconds(self.last_pts)} s): ")
+        return DecodeError(after + reason, filename=self.source.path, frame=self.n)
+
+    def skip(self, pts: int | None, damage: str) -> None:
+        """Frame ``n`` is damaged: abort, or count it as skipped and go on."""
+        if self.on_corrupt != "skip":
+            raise self.failed(damage)
+        if pts is not None:
+            self.dropped.add(pts)
+        if self.on_skip is not None:
+            self.on_skip(self.n, pts)
+        self.n += 1
+
+    def demuxed(self, packet: Any) -> None:
+        """Note a video packet before it is decoded (its pts, duration, discard flag)."""
+        if packet.pts is not None and packet.size:
+            self.last_packet = packet.pts
+            self.packet_dur = packet.duration or self.packet_dur
+            if packet.is_discard:  # before an edit list's start: not shown
+                self.discarded += 1
+            else:
+                self.sent.append(packet.pts)
+
+    def accept(self, frame: Any) -> bool:
+        """Whether a decoded frame is passed on (damaged ones are skipped or abort)."""
+        if frame.pts is not None:
+            self.returned.add(frame.pts)
+        damage = None
+        if frame.pts in self.pending:
+            damage = self.pending.pop(frame.pts)
+        elif frame.pts is not None and self.last_pts is not None and frame.pts <= self.last_pts:
+            # After damage the decoder can hand back frames out of order; the
+            # encoder and muxer need increasing pts, so such a frame is damage too.
+            damage = (f"the decoder returned pts {frame.pts}, not after the previous "
+                      "frame's; the file is damaged (pass --on-corrupt skip to drop such "
+                      "frames)")
+        elif frame.is_corrupt:
+            damage = (f"the decoder flagged the frame as corrupt (pts {frame.pts}); the file "
+                      "is damaged (pass --on-corrupt skip to drop damaged frames)")
+        if damage is not None:
+            self.skip(frame.pts, damage)
+            return False
+        self.n += 1
+        self.last_pts = frame.pts
+        self.last_dur = frame.duration or 0
+        self.source.fill_colors(frame)
+        return True
+
+    def demuxer_skipped(self, packet: Any, said: str) -> None:
+        """The demuxer skipped damaged data before this packet: abort, or count the
+        frames its gap in pts says were lost (at least one) and go on."""
+        at = "" if packet.pts is None else f" before pts {packet.pts}"
+        damage = (f"the demuxer skipped damaged data{at} ({said}); frames are missing "
+                  "(pass --on-corrupt skip to keep the rest)")
+        gap = 1
+        if self.last_packet is not None and packet.pts is not None and self.packet_dur > 0:
+            gap = max(1, round((packet.pts - self.last_packet) / self.packet_dur) - 1)
+        self.demuxer_lost += gap
+        for _ in range(gap):
+            self.skip(None, damage)
+
+    def decoder_said(self, said: dict[str, str], packet: Any) -> None:
+        """Damage the decoder logged while decoding about ``packet`` (frame-threaded
+        decoders log late: the packet is approximate). Under "abort" it stops the job.
+        Under "skip" a message that cites its frame's time (FFV1: "slice CRC mismatch
+        ... at 0.48 seconds") drops that frame; others leave the frames as the
+        decoder concealed them, and are reported once at the end."""
+        msg = said.get("decoder")
+        if not msg:
+            return
+        src = self.source
+        pts = None if packet is None else packet.pts
+        cited = _AT_SECONDS.search(msg)
+        if cited is not None and src.time_base:
+            pts = round(Fraction(cited.group(1)) / src.time_base
+                        + (src.stream.start_time or 0))
+        at = "" if pts is None else f" (packet pts {pts}, {src._seconds(pts)} s)"
+        damage = (f"cannot decode{at}: {msg}; the file is damaged (pass --on-corrupt skip "
+                  "to drop damaged frames)")
+        if self.on_corrupt != "skip":
+            raise self.failed(damage)
+        if cited is not None:
+            if pts not in self.dropped:
+                self.pending[pts] = damage
+        else:
+            self.concealed.append((pts, msg))
+
+    def decode(self, packet: Any, logs: _LibavDamage) -> list[Any]:
+        """The frames the decoder returns for ``packet`` (None: flush); a packet it rejects
+        is damage (what libav logged about it is in the error, so ``logs`` is emptied)."""
+        import av
+
+        try:
+            return self.source.stream.decode(packet)
+        except av.error.EOFError:
+            return []
+        except av.error.FFmpegError as exc:
+            logs.take()  # the error says it
+            at = "" if packet is None or packet.pts is None else (
+                f" (packet pts {packet.pts}, {self.source._seconds(packet.pts)} s)")
+            self.skip(None if packet is None else packet.pts,
+                      f"cannot decode{at}: {exc.strerror or exc}; the file is damaged (pass "
+                      "--on-corrupt skip to drop damaged frames)")
+            return []
+
+    def finish(self) -> None:
+        """After the last frame: frames whose damage was logged but which never came, and
+        packets the decoder returned no picture for, are damage."""
+        for pts, msg in self.pending.items():  # logged, but the frame never came
+            self.skip(pts, msg)
+        # Packets the decoder returned no picture for: damage inside a complete file
+        # (the demuxer read on to its end), not a truncated one.
+        # Frame-threaded decoders may name a later packet for a failed frame: count
+        # no more than the frames missing against the packets.
+        missing = len(self.sent) - (self.n - self.demuxer_lost)
+        lost = [q for q in self.sent
+                if q not in self.returned and q not in self.dropped][:max(0, missing)]
+        if lost:
+            damage = (f"the decoder returned no picture for {len(lost)} of the "
+                      f"{len(self.sent)} video packets (the first at pts {lost[0]}, "
+                      f"{self.source._seconds(lost[0])} s); the file is damaged there (pass "
+                      "--on-corrupt skip to keep what decodes)")
+            for q in lost:
+                self.skip(q, damage)
+            self.last_dur = self.packet_dur
+            self.last_pts = max(q for q in (self.last_pts, *lost) if q is not None)
+
+    def report(self, on_warning: Callable[[str], None] | None) -> None:
+        """Say what the decoder concealed (one warning), and raise or warn when the video
+        ends before the length the file states."""
+        src = self.source
+        if self.concealed and on_warning is not None:
+            pts, msg = self.concealed[0]
+            near = "" if pts is None else f" near pts {pts} ({src._seconds(pts)} s)"
+            more = (f" and {len(self.concealed) - 1} more time(s)"
+                    if len(self.concealed) > 1 else "")
+            on_warning(f"{src.path}: the decoder reported damage{near} ({msg}){more}; "
+                       "frames there were kept as the decoder concealed them")
+        short = src._truncation(self.n + self.discarded, self.last_pts, self.last_dur)
+        if short is not None:
+            if self.on_corrupt == "skip":
+                if on_warning is not None:
+                    on_warning(f"{src.path}: {short}")
+            else:
+                raise DecodeError(f"{short} (pass --on-corrupt skip to keep what decodes)",
+                                  filename=src.path)
+
 #: PyAV colour-tag attributes and the values that say nothing: unspecified (2) and
 #: reserved (0) primaries and transfer, unspecified matrix, unspecified range (0).
 _COLORS_UNSAID: dict[str, tuple[int, ...]] = {
@@ -263,186 +451,42 @@ class VideoSource:
 
         vidx = self.stream.index
         streams = [self.stream] + [s for s in self.other_streams if s.index in copy_indices]
-        n = 0
-        last_pts: int | None = None
-        last_dur = 0
-        last_packet: int | None = None  # pts of the last video packet demuxed
-        packet_dur = 0
-        pending: dict[int | None, str] = {}  # pts the decoder logged damage for -> message
-        concealed: list[tuple[int | None, str]] = []  # damage logged without a frame named
-
-        def failed(reason: str) -> DecodeError:
-            after = "" if last_pts is None else (
-                f"after pts {last_pts} ({self._seconds(last_pts)} s): ")
-            return DecodeError(after + reason, filename=self.path, frame=n)
-
-        dropped: set[int] = set()  # pts of frames already counted as skipped
-        sent: list[int] = []  # pts of the video packets demuxed (not marked discard)
-        returned: set[int] = set()  # pts of the frames the decoder returned
-        demuxer_lost = 0  # frames counted as skipped where the demuxer skipped data
-        discarded = 0  # video packets the container marks discard (edit lists)
-
-        def skip(pts: int | None, damage: str) -> None:
-            nonlocal n
-            if on_corrupt != "skip":
-                raise failed(damage)
-            if pts is not None:
-                dropped.add(pts)
-            if on_skip is not None:
-                on_skip(n, pts)
-            n += 1
-
-        def check(frame: Any) -> bool:
-            nonlocal last_pts, last_dur, n
-            if frame.pts is not None:
-                returned.add(frame.pts)
-            damage = None
-            if frame.pts in pending:
-                damage = pending.pop(frame.pts)
-            elif (frame.pts is not None and last_pts is not None and frame.pts <= last_pts):
-                # After damage the decoder can hand back frames out of order; the
-                # encoder and muxer need increasing pts, so such a frame is damage too.
-                damage = (f"the decoder returned pts {frame.pts}, not after the previous "
-                          "frame's; the file is damaged (pass --on-corrupt skip to drop such "
-                          "frames)")
-            elif frame.is_corrupt:
-                damage = (f"the decoder flagged the frame as corrupt (pts {frame.pts}); the file "
-                          "is damaged (pass --on-corrupt skip to drop damaged frames)")
-            if damage is not None:
-                skip(frame.pts, damage)
-                return False
-            n += 1
-            last_pts = frame.pts
-            last_dur = frame.duration or 0
-            self.fill_colors(frame)
-            return True
-
-        def demuxer_skipped(packet: Any, said: str) -> None:
-            """The demuxer skipped damaged data before this packet: abort, or count the
-            frames its gap in pts says were lost (at least one) and go on."""
-            at = "" if packet.pts is None else f" before pts {packet.pts}"
-            damage = (f"the demuxer skipped damaged data{at} ({said}); frames are missing "
-                      "(pass --on-corrupt skip to keep the rest)")
-            gap = 1
-            if last_packet is not None and packet.pts is not None and packet_dur > 0:
-                gap = max(1, round((packet.pts - last_packet) / packet_dur) - 1)
-            nonlocal demuxer_lost
-            demuxer_lost += gap
-            for _ in range(gap):
-                skip(None, damage)
-
-        def taken(said: dict[str, str], packet: Any) -> None:
-            """Damage the decoder logged while decoding about ``packet`` (frame-threaded
-            decoders log late: the packet is approximate). Under "abort" it stops the job.
-            Under "skip" a message that cites its frame's time (FFV1: "slice CRC mismatch
-            ... at 0.48 seconds") drops that frame; others leave the frames as the
-            decoder concealed them, and are reported once at the end."""
-            msg = said.get("decoder")
-            if not msg:
-                return
-            pts = None if packet is None else packet.pts
-            cited = _AT_SECONDS.search(msg)
-            if cited is not None and self.time_base:
-                pts = round(Fraction(cited.group(1)) / self.time_base
-                            + (self.stream.start_time or 0))
-            at = "" if pts is None else f" (packet pts {pts}, {self._seconds(pts)} s)"
-            damage = (f"cannot decode{at}: {msg}; the file is damaged (pass --on-corrupt skip "
-                      "to drop damaged frames)")
-            if on_corrupt != "skip":
-                raise failed(damage)
-            if cited is not None:
-                if pts not in dropped:
-                    pending[pts] = damage
-            else:
-                concealed.append((pts, msg))
-
-        def decode(packet: Any) -> list[Any]:
-            try:
-                return self.stream.decode(packet)
-            except av.error.EOFError:
-                return []
-            except av.error.FFmpegError as exc:
-                damage.take()  # the error says it
-                at = "" if packet is None or packet.pts is None else (
-                    f" (packet pts {packet.pts}, {self._seconds(packet.pts)} s)")
-                skip(None if packet is None else packet.pts,
-                     f"cannot decode{at}: {exc.strerror or exc}; the file is damaged (pass "
-                     "--on-corrupt skip to drop damaged frames)")
-                return []
-
+        track = _DamageTracker(self, on_corrupt, on_skip)
         fmt_name = getattr(self.container.format, "name", "") or ""
         prev: Any = None  # the last video packet sent to the decoder
         try:
-            with _LibavDamage(fmt_name, self.stream.codec_context.name) as damage:
+            with _LibavDamage(fmt_name, self.stream.codec_context.name) as logs:
                 for packet in self.container.demux(streams):
                     if stop():
                         return
-                    said = damage.take()
+                    said = logs.take()
                     # Logged since the last decode call returned: about the packet sent then.
-                    taken(said, prev)
+                    track.decoder_said(said, prev)
                     if packet.stream.index != vidx:
                         if packet.size and packet.dts is not None:
                             yield "packet", packet
                         continue
                     if said.get("demuxer") and packet.size:
-                        demuxer_skipped(packet, said["demuxer"])
-                    if packet.pts is not None and packet.size:
-                        last_packet, packet_dur = packet.pts, packet.duration or packet_dur
-                        if packet.is_discard:  # before an edit list's start: not shown
-                            discarded += 1
-                        else:
-                            sent.append(packet.pts)
-                    frames = decode(packet)
-                    taken(damage.take(), packet)
+                        track.demuxer_skipped(packet, said["demuxer"])
+                    track.demuxed(packet)
+                    frames = track.decode(packet, logs)
+                    track.decoder_said(logs.take(), packet)
                     prev = packet
-                    for frame in frames:
-                        if check(frame):
-                            yield "frame", frame
+                    yield from (("frame", f) for f in frames if track.accept(f))
                 if stop():
                     return
                 # PyAV's demux ends with a flush packet; this is a safety net.
-                taken(damage.take(), prev)
-                frames = decode(None)
-                taken(damage.take(), prev)
-                for frame in frames:
-                    if check(frame):
-                        yield "frame", frame
-                for pts, msg in pending.items():  # logged, but the frame never came
-                    skip(pts, msg)
-                # Packets the decoder returned no picture for: damage inside a complete file
-                # (the demuxer read on to its end), not a truncated one.
-                # Frame-threaded decoders may name a later packet for a failed frame: count
-                # no more than the frames missing against the packets.
-                missing = len(sent) - (n - demuxer_lost)
-                lost = [q for q in sent if q not in returned and q not in dropped][:max(0, missing)]
-                if lost:
-                    damage = (f"the decoder returned no picture for {len(lost)} of the "
-                              f"{len(sent)} video packets (the first at pts {lost[0]}, "
-                              f"{self._seconds(lost[0])} s); the file is damaged there (pass "
-                              "--on-corrupt skip to keep what decodes)")
-                    for q in lost:
-                        skip(q, damage)
-                    last_dur = packet_dur
-                    last_pts = max(q for q in (last_pts, *lost) if q is not None)
-            if concealed and on_warning is not None:
-                pts, msg = concealed[0]
-                near = "" if pts is None else f" near pts {pts} ({self._seconds(pts)} s)"
-                more = f" and {len(concealed) - 1} more time(s)" if len(concealed) > 1 else ""
-                on_warning(f"{self.path}: the decoder reported damage{near} ({msg}){more}; "
-                           "frames there were kept as the decoder concealed them")
-            short = self._truncation(n + discarded, last_pts, last_dur)
-            if short is not None:
-                if on_corrupt == "skip":
-                    if on_warning is not None:
-                        on_warning(f"{self.path}: {short}")
-                else:
-                    raise DecodeError(f"{short} (pass --on-corrupt skip to keep what decodes)",
-                                      filename=self.path)
+                track.decoder_said(logs.take(), prev)
+                frames = track.decode(None, logs)
+                track.decoder_said(logs.take(), prev)
+                yield from (("frame", f) for f in frames if track.accept(f))
+                track.finish()
+            track.report(on_warning)
         except DecodeError:
             raise
         except av.error.FFmpegError as exc:
-            raise failed(f"cannot read the file ({exc}); it may be truncated or "
-                         "damaged") from None
+            raise track.failed(f"cannot read the file ({exc}); it may be truncated or "
+                               "damaged") from None
 
     def expected_frames(self) -> int | None:
         """Frame count the file states, or estimated from its duration and rate (None: unknown)."""
