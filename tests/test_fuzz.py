@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 import pytest
 from conftest import CliResult
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from media import make_clip
 
@@ -165,6 +165,8 @@ _preset_docs = st.fixed_dictionaries({"schema_version": st.one_of(st.just(1), _v
 
 @fuzz(150)
 @given(text=_damaged_text(_preset_docs))
+# Found by a local (random) run: a key holding a newline put a line break in the message.
+@example(text='"schema_version" = 1\n"camera" = {"\\n" = 9007199254740993}\n')
 def test_preset_documents_parse_or_raise_config_error(text: str) -> None:
     _only_config_error(lambda: parse_preset(text, Path("/nonexistent/fuzz-preset.toml")),
                        "fuzz-preset.toml")

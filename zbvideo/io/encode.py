@@ -577,6 +577,9 @@ class VideoOutput:
         One summary entry per input stream: encoded, copied or dropped.
     target : Path or None
         The output's final name (for messages).
+    shift : StartShift or None
+        How far every stream is moved later because the input starts before 0
+        (:func:`start_shift`); None when nothing is moved.
     """
 
     def __init__(self, container: Any, stream: Any, copy_map: dict[int, Any],
