@@ -62,7 +62,7 @@ PACKAGE = Path(zbvideo.geometry.__file__).resolve().parent.parent
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("root", "errors", "configfile", "progress", "stages", "synth", "limits"),
     ("geometry",),
-    ("keyframes",),
+    ("keyframes", "lensdb"),
     ("maps",),
     ("warp",),
     ("io",),

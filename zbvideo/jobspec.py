@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 from zbvideo.color.options import RESAMPLE_MODES, ColorOptions
 from zbvideo.errors import ConfigError, InvalidArgumentError
 from zbvideo.geometry.camera import CameraSpec
+from zbvideo.geometry.lens import Calibration
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Crop, Framing
 from zbvideo.io.decode import CHROMA_LOCATIONS
@@ -162,6 +163,8 @@ class JobOption:
         field's default).
     type : callable, optional
         Parses the flag's text (e.g. ``int``); default: the text as is.
+    nargs : int, optional
+        How many values the flag takes (default one); its value is then a list.
     """
 
     key: str
@@ -169,10 +172,23 @@ class JobOption:
     group: str
     help: str
     check: Callable[[object, str], Any]
-    metavar: str | None = None
+    metavar: str | tuple[str, ...] | None = None
     choices: tuple[str, ...] | None = None
     const: bool | None = None
     type: Callable[[str], Any] | None = None
+    nargs: int | None = None
+
+
+def _opt_names(what: str, example: str) -> Callable[[object, str], list[str]]:
+    """Two non-empty strings (a maker and a model), as a list."""
+    def check(value: object, where: str) -> list[str]:
+        if not (isinstance(value, list | tuple) and len(value) == 2
+                and all(isinstance(v, str) and v.strip() for v in value)):
+            raise ConfigError(f"{where} must be two strings, the {what}'s maker and model "
+                              f"(e.g. {example}), not {value!r}")
+        return [str(v) for v in value]
+
+    return check
 
 
 def _options(*rows: JobOption) -> dict[str, JobOption]:
@@ -187,6 +203,17 @@ OPTIONS: dict[str, JobOption] = _options(
     JobOption("crop", "--crop", "geometry",
               "output only this rectangle of the corrected picture (pixels)",
               _opt_parsed(Crop.parse, 'crop = "0,0,1920,1080"'), metavar="X,Y,W,H"),
+    JobOption("lensfun", "--lensfun", "geometry",
+              "correct the lens as lensfun's database describes it (pip install "
+              "'zbvideo[lensfun]'; 'zbvideo lenses search' lists them); the focal length "
+              "from --focal-mm (a prime lens's own without it)",
+              _opt_names("lens", 'lensfun = ["Canon", "Canon EF-S 10-22mm f/3.5-4.5 USM"]'),
+              metavar=("MAKER", "MODEL"), nargs=2),
+    JobOption("lensfun_camera", "--lensfun-camera", "geometry",
+              "the camera of --lensfun, for its crop factor (default: the sensor the lens was "
+              "calibrated on)",
+              _opt_names("camera", 'lensfun_camera = ["Canon", "Canon EOS 7D"]'),
+              metavar=("MAKER", "MODEL"), nargs=2),
     JobOption("pix_fmt", "--pix-fmt", "video",
               "output pixel format (default: the input's, or the closest lossless)",
               _string, metavar="FMT"),
@@ -262,7 +289,8 @@ def correction_from_settings(s: Mapping[str, Any]) -> Correction:
     """
     cam = CameraSpec(
         hfov=s.get("hfov"), vfov=s.get("vfov"), dfov=s.get("dfov"),
-        focal_mm=s.get("focal_mm"), sensor_mm=s.get("sensor_mm"),
+        # With --lensfun, focal_mm is the lens's focal length (its database entry's key).
+        focal_mm=None if s.get("lensfun") else s.get("focal_mm"), sensor_mm=s.get("sensor_mm"),
         focal_px=s.get("focal_px"), focal_35mm=s.get("focal_35mm"),
         principal=s.get("principal"), pixel_aspect=s.get("pixel_aspect"),
     )
@@ -275,10 +303,15 @@ def correction_from_settings(s: Mapping[str, Any]) -> Correction:
         from zbvideo.io.calibration import load_calibration
 
         lens = load_calibration(s["lens"], s.get("lens_model"))
+    if s.get("lensfun"):
+        lens = _lensfun_lens(s)
+    elif s.get("lensfun_camera"):
+        raise InvalidArgumentError("--lensfun-camera gives the camera of --lensfun MAKER MODEL: "
+                                   "give the lens too, or drop it")
     return Correction(
         camera=cam,
         lam=lam,
-        framing=Framing(s.get("framing", Framing.CORNERS.value)),
+        framing=Framing(s["framing"]) if s.get("framing") else None,
         zoom=float(s.get("zoom", 1.0)),
         interp=Interp(s.get("interp", DEFAULT_INTERP.value)),
         out_size=parse_size(s["size"]) if s.get("size") else None,
@@ -287,6 +320,32 @@ def correction_from_settings(s: Mapping[str, Any]) -> Correction:
         mu=s.get("mu"),
         profile=s.get("profile", "eq1"),
     )
+
+
+def _lensfun_lens(s: Mapping[str, Any]) -> Calibration:
+    """The lensfun calibration the settings name (``lensfun``, ``lensfun_camera``, ``focal_mm``).
+
+    Raises
+    ------
+    InvalidArgumentError
+        With another way of giving the lens or the field of view, or as
+        :func:`zbvideo.lensdb.lensfun_calibration` (unknown or ambiguous names, no
+        focal length for a zoom, lensfunpy missing).
+    """
+    if s.get("lens"):
+        raise InvalidArgumentError("--lens FILE and --lensfun MAKER MODEL both give the lens: "
+                                   "keep only one")
+    given = [f"--{k.replace('_', '-')}" for k in ("hfov", "vfov", "dfov", "focal_px",
+                                                  "focal_35mm", "sensor_mm") if s.get(k)]
+    if given:
+        raise InvalidArgumentError(
+            f"--lensfun gives the field of view from lensfun's database and the focal length "
+            f"in mm: drop {', '.join(given)} (give --focal-mm MM for a zoom lens)")
+    from zbvideo.lensdb import lensfun_calibration
+
+    maker, model = s["lensfun"]
+    camera = tuple(s["lensfun_camera"]) if s.get("lensfun_camera") else None
+    return lensfun_calibration(maker, model, s.get("focal_mm"), camera)  # type: ignore[arg-type]
 
 
 def color_from_settings(s: Mapping[str, Any]) -> ColorOptions:

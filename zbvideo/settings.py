@@ -101,8 +101,10 @@ class Correction:
         How the input's focal length is given.
     lam : LambdaField
         λ, constant or per direction.
-    framing : Framing
-        How the corrected picture fills the output.
+    framing : Framing, optional
+        How the corrected picture fills the output. Default (None): ``corners``
+        without a lens, ``fill`` with one (:attr:`effective_framing`), so that no
+        output pixel is empty either way.
     out_size : tuple of int, optional
         Output ``(width, height)``; default the crop's or the input's size.
     crop : Crop, optional
@@ -124,7 +126,7 @@ class Correction:
 
     camera: CameraSpec = field(default_factory=CameraSpec)
     lam: LambdaField = field(default_factory=lambda: LambdaField.constant(DEFAULT_LAMBDA))
-    framing: Framing = Framing.CORNERS
+    framing: Framing | None = None
     out_size: tuple[int, int] | None = None
     crop: Crop | None = None
     zoom: float = 1.0
@@ -168,6 +170,20 @@ class Correction:
                 raise InvalidArgumentError(
                     "--profile optimal is defined for perspective pictures: it cannot be "
                     "combined with --lens (use --profile eq1)")
+
+    @property
+    def effective_framing(self) -> Framing:
+        """The framing used: the one given, else ``fill`` with a lens and ``corners`` without.
+
+        With a real lens, ``corners`` pins only the farthest corner's ray: the
+        corrected outline of a barrel lens bows inwards between its corners and
+        leaves the output's edges empty (29 % of the pixels for a strong fisheye
+        at λ = 1); ``fill`` magnifies just enough to cover them. Without a lens the
+        two agree on a centred picture, and ``corners`` stays the default.
+        """
+        if self.framing is not None:
+            return self.framing
+        return Framing.CORNERS if self.lens is None else Framing.FILL
 
     def with_camera(self, camera: CameraSpec) -> Correction:
         """A copy with another camera spec."""
@@ -233,21 +249,22 @@ class Correction:
 
                 # Equation 1 maps ray angles here: its disc is R = tan of the corner ray's angle.
                 lam = LambdaField.constant(lambda_from_mu(self.mu, math.tan(th)))
-            return ViewTransform(lens.camera(), lam, self.framing, self.out_size, self.crop,
-                                 self.zoom, lens=lens)
+            return ViewTransform(lens.camera(), lam, self.effective_framing, self.out_size,
+                                 self.crop, self.zoom, lens=lens)
         cam = self.camera.resolve(width, height, pixel_aspect)
         R = cam.corner_radius()
         if self.profile is Profile.OPTIMAL:
             assert self.mu is not None
             prof = optimal_profile_cached(R, self.mu)
-            return ViewTransform(cam, LambdaField.constant(prof.lam), self.framing, self.out_size,
-                                 self.crop, self.zoom, profile=prof)
+            return ViewTransform(cam, LambdaField.constant(prof.lam), self.effective_framing,
+                                 self.out_size, self.crop, self.zoom, profile=prof)
         lam = self.lam
         if self.mu is not None:
             from zbvideo.geometry.tradeoff import lambda_for_camera
 
             lam = LambdaField.constant(lambda_for_camera(self.mu, cam))
-        return ViewTransform(cam, lam, self.framing, self.out_size, self.crop, self.zoom)
+        return ViewTransform(cam, lam, self.effective_framing, self.out_size, self.crop,
+                             self.zoom)
 
     def describe(self, transform: ViewTransform | None = None) -> dict[str, Any]:
         """JSON-friendly summary of the settings.
@@ -263,7 +280,7 @@ class Correction:
             "lambda": lam.describe(),
             "mu": self.mu,
             "profile": str(self.profile),
-            "framing": str(self.framing),
+            "framing": str(self.effective_framing),
             "interp": str(self.interp),
             "zoom": self.zoom,
             **({} if self.lens is None else {"lens": self.lens.lens.describe()}),

@@ -71,10 +71,11 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
     t.add_argument("--keyframes", metavar="FILE",
                    help="λ over time (and direction) from a TOML keyframe file (video)")
     t.add_argument("--framing", choices=[f.value for f in Framing],
-                   help="corners (default): corners stay, no empty pixel; fit: all of the "
-                        "input visible; hfov: keep the horizontal field of view; fill: the "
-                        "widest view with no empty pixel (for --lens, where corners leaves "
-                        "gaps at the edges)")
+                   help="default: corners without a lens, fill with one (--lens, --lensfun), "
+                        "so that no output pixel is empty; corners: corners stay (with a lens "
+                        "it leaves gaps at the edges); fit: all of the input visible; hfov: "
+                        "keep the horizontal field of view; fill: the widest view with no "
+                        "empty pixel")
     add_job_options(t, "geometry", skip=() if output_size else ("size",))
     t.add_argument("--zoom", type=float, help="extra magnification (default 1)")
     t.add_argument("--interp", choices=[i.value for i in Interp],
@@ -175,7 +176,7 @@ def add_job_options(group: Any, kind: str, skip: tuple[str, ...] = ()) -> None:
                                default=None, help=o.help)
         else:
             group.add_argument(o.flag, dest=o.key, metavar=o.metavar, choices=o.choices,
-                               type=o.type, default=None, help=o.help)
+                               type=o.type, default=None, help=o.help, nargs=o.nargs)
 
 
 def add_color_args(p: argparse.ArgumentParser) -> None:

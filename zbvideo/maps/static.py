@@ -16,7 +16,9 @@ With a radially symmetric real lens (Kannala–Brandt fisheye, radial-only
 radtan, the ideal fisheyes) the composite map (Equation 1 inverse, then the
 lens) is still radial, ``M(ρ²) = k · rd(θ(ρ)) / ρ``, and takes the same table
 path; with tangential terms the Equation 1 inverse θ(ρ²) is tabulated the same
-way and the lens's closed-form projection is applied per pixel.
+way and the lens's closed-form projection is applied per pixel, as it is for a
+radial lens whose ``rd(θ)`` is not odd in θ (``odd_profile = False``, e.g. lensfun's
+ptlens polynomial: ``rd/ρ`` is then not smooth in ρ² and its table would not converge).
 """
 
 from __future__ import annotations
@@ -173,7 +175,10 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
     # Sources that show something (luma px; NaN fails every comparison).
     x_lo, x_hi, y_lo, y_hi = source_bounds(cam)
 
-    if tf.lam.is_constant and (tf.lens is None or tf.lens.is_radial):
+    # The table in ρ² needs rd(θ) odd in θ (then rd/ρ is smooth in ρ²); a model with even
+    # powers (lensfun's ptlens) says so with ``odd_profile = False`` and takes the θ table.
+    if tf.lam.is_constant and (tf.lens is None or (
+            tf.lens.is_radial and getattr(tf.lens.model, "odd_profile", True))):
         k = tf.zoom / tf.R
         dx, dy = lat.dx, lat.dy
         sx = (k * dx / cam.fx) ** 2

@@ -13,12 +13,13 @@ distorted radius ``rd = D(ru)``:
 - distortions ``D``: ``none`` ``ru``; ``poly3`` ``ru (1 - k1 + k1 ru²)``; ``poly5``
   ``ru (1 + k1 ru² + k2 ru⁴)``; ``ptlens`` ``ru (a ru³ + b ru² + c ru + 1 - a - b - c)``.
 
-:class:`LensfunModel` is that radial profile in focal units (``rd / F`` as a
-function of θ), so a :class:`~zbvideo.geometry.lens.Lens` with ``fx = fy = F``
-pixels-per-unit applies it like any other model. :class:`LensfunLens` holds the
-numbers a database entry gives (projection, distortion terms at the focal
-length, crop factors, aspect ratio, centre offset, focal length in mm) and
-places the model on a picture exactly as lensfun's ``lfModifier`` (0.3) does:
+:class:`LensfunModel` is that radial profile in focal units, ``rd / (F · D'(0))``
+as a function of θ (slope 1 on the axis, as every model), so a
+:class:`~zbvideo.geometry.lens.Lens` with ``fx = fy = F · D'(0)`` units applies it
+like any other model. :class:`LensfunLens` holds the numbers a database entry
+gives (projection, distortion terms at the focal length, crop factors, aspect
+ratio, centre offset, focal length in mm) and places the model on a picture
+exactly as lensfun's ``lfModifier`` (0.3) does:
 its unit is half the shorter distance between outer pixel centres, its centre the
 picture's centre plus the lens's offset, with the crop-factor correction between
 the calibration sensor and the picture's.
@@ -77,7 +78,9 @@ def _g(code: int, th: F64) -> tuple[F64, F64]:
 class LensfunModel(LensModel):
     """A lensfun lens: projection ``g`` and radial polynomial ``D`` in lensfun's units.
 
-    ``rd(θ) = D(F · g(θ)) / F`` in focal lengths.
+    ``rd(θ) = D(F · g(θ)) / (F · D'(0))`` in focal lengths: like every model, slope 1
+    on the axis, so the lens's focal length in pixels is ``F · D'(0)`` units
+    (:attr:`axis_slope`; lensfun's polynomials scale the centre by ``D'(0)``).
 
     Parameters (in :attr:`param_names` order): ``projection`` (a code: index into
     :data:`PROJECTIONS`), ``focal`` (``F``, the focal length in lensfun's
@@ -105,7 +108,18 @@ class LensfunModel(LensModel):
             if not (math.isfinite(focal) and focal > 0.0):
                 raise GeometryError(f"{where}: lensfun focal length {focal!r} (normalised "
                                     "units) must be a positive number")
+            self.params = vals
+            if not self.axis_slope > 0.0:
+                raise GeometryError(f"{where}: the lensfun {DISTORTIONS[int(dist)]} terms "
+                                    f"{list(vals[3:])} shrink the picture's centre to nothing "
+                                    "or mirror it; the calibration is unusable")
         super().__init__(vals, where)
+
+    @property
+    def odd_profile(self) -> bool:
+        """True when ``rd(θ)`` is odd in θ (no ``ptlens`` terms ``a``, ``c``): the grid
+        builder may then tabulate the whole map in ρ² (:mod:`zbvideo.maps.static`)."""
+        return not (int(self.params[2]) == 3 and (self.params[3] != 0.0 or self.params[5] != 0.0))
 
     @property
     def projection(self) -> str:
@@ -134,16 +148,22 @@ class LensfunModel(LensModel):
         return (ru * (e + ru * (t3 + ru * (t2 + ru * t1))),
                 e + ru * (2.0 * t3 + ru * (3.0 * t2 + ru * 4.0 * t1)))
 
+    @property
+    def axis_slope(self) -> float:
+        """``D'(0)``: lensfun's distortion scales the picture's centre by it (``1 - k1``
+        for poly3, ``1 - a - b - c`` for ptlens, 1 otherwise)."""
+        return float(self._poly(np.zeros(1))[1][0])
+
     def radial(self, theta: ArrayLike) -> F64:
         th = np.asarray(theta, dtype=np.float64)
         focal = self.params[1]
         g, _ = _g(int(self.params[0]), th)
-        return self._poly(focal * g)[0] / focal
+        return self._poly(focal * g)[0] / (focal * self.axis_slope)
 
     def radial_slope(self, theta: ArrayLike) -> F64:
         th = np.asarray(theta, dtype=np.float64)
         g, dg = _g(int(self.params[0]), th)
-        return self._poly(self.params[1] * g)[1] * dg
+        return self._poly(self.params[1] * g)[1] * dg / self.axis_slope
 
 
 @dataclass(frozen=True)
@@ -230,7 +250,7 @@ class LensfunLens:
         Returns
         -------
         Lens
-            Square pixels, ``fx = fy = F · (size-1)/(2c)``.
+            Square pixels, ``fx = fy = F · D'(0) · size/(2c)``.
         """
         # lensfun measures the picture between its first and last pixel centres.
         w, h = float(max(int(width), 2) - 1), float(max(int(height), 2) - 1)
@@ -240,7 +260,7 @@ class LensfunLens:
                 * math.sqrt(self.lens_aspect ** 2 + 1.0))
         unit = size * 0.5 / corr
         model = self.model()
-        f = model.params[1] * unit
+        f = model.params[1] * model.axis_slope * unit
         cx = (w / size + self.center[0]) * size * 0.5
         cy = (h / size + self.center[1]) * size * 0.5
         return Lens(model, int(width), int(height), f, f, cx, cy, source=self.source)
