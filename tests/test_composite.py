@@ -126,8 +126,9 @@ def test_straight_lines_after_lens_correction_lambda_1(fisheye_board: np.ndarray
     src = tmp_path / "fish.png"
     out = tmp_path / "out.png"
     cv2.imwrite(str(src), fisheye_board)
+    # corners framing: the λ = 1 canvas is then the pinhole camera perspective_matrix gives.
     r = zbvideo("correct", str(src), "-o", str(out), "--lens", str(lens_file), "--lambda", "1",
-                "--interp", "cubic")
+                "--interp", "cubic", "--framing", "corners")
     assert r.returncode == 0, r.stderr
     fixed = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
     bent = line_rms(find_corners(fisheye_board))
@@ -136,7 +137,8 @@ def test_straight_lines_after_lens_correction_lambda_1(fisheye_board: np.ndarray
     assert straight <= 0.1  # ... the corrected one keeps them straight
 
     # Agreement with OpenCV's own fisheye undistortion of the same picture, same geometry.
-    tf = Correction(lens=Calibration(LENS), lam=LambdaField.constant(1.0)).transform(W, H)
+    tf = Correction(lens=Calibration(LENS), lam=LambdaField.constant(1.0),
+                    framing=Framing.CORNERS).transform(W, H)
     ref = cv2.fisheye.undistortImage(fisheye_board, K, D, Knew=perspective_matrix(tf),
                                      new_size=(W, H))
     d = np.hypot(*(find_corners(ref) - find_corners(fixed)).reshape(-1, 2).T)
@@ -301,10 +303,12 @@ def test_video_through_the_lens_matches_the_grid(tmp_path: Path, lens_file: Path
         for p in s.encode():
             c.mux(p)
     out = tmp_path / "out.mkv"
+    # corners framing, which leaves part of the edges empty (the default, fill, leaves none).
     r = zbvideo("correct", str(src), "-o", str(out), "--lens", str(lens_file), "--lambda", "0.4",
-                "--interp", "nearest", "--codec", "ffv1", "--quiet")
+                "--interp", "nearest", "--codec", "ffv1", "--quiet", "--framing", "corners")
     assert r.returncode == 0, r.stderr
-    tf = Correction(lens=Calibration(LENS), lam=LambdaField.constant(0.4)).transform(W, H)
+    tf = Correction(lens=Calibration(LENS), lam=LambdaField.constant(0.4),
+                    framing=Framing.CORNERS).transform(W, H)
     grid = build_grid(tf)
     with av.open(str(out)) as c:
         frames = [f.to_ndarray(format="gray") if f.format.name != "yuv420p"

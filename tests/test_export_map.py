@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from zbvideo.geometry.projection import LambdaField
+from zbvideo.geometry.transform import Framing
 from zbvideo.io.calibration import load_calibration
 from zbvideo.io.exr import write_exr_channels
 from zbvideo.io.maps import ffmpeg_remap_paths, stmap_array
@@ -84,7 +85,8 @@ def test_exr_writer_round_trip(tmp_path: Path) -> None:
 
 
 def test_stmap_reproduces_zbvideo_output(picture: Path, tmp_path: Path) -> None:
-    flags = ["--lens", str(HERO9), "--lambda", "0.5"]
+    # corners framing, which leaves some pixels empty (the default with a lens, fill, none).
+    flags = ["--lens", str(HERO9), "--lambda", "0.5", "--framing", "corners"]
     out = tmp_path / "out.png"
     r = zbvideo("correct", str(picture), "-o", str(out), "--interp", "linear", *flags)
     assert r.returncode == 0, r.stderr
@@ -106,7 +108,8 @@ def test_stmap_reproduces_zbvideo_output(picture: Path, tmp_path: Path) -> None:
     assert diff.max() <= 1  # float32 normalised coordinates: ≤ 3e-5 px apart
     assert (diff > 0).mean() < 0.01
     # Alpha marks exactly the pixels that show nothing (λ = 0.5 on a fisheye leaves some).
-    tf = Correction(lens=load_calibration(HERO9), lam=LambdaField.constant(0.5)).transform(W, H)
+    tf = Correction(lens=load_calibration(HERO9), lam=LambdaField.constant(0.5),
+                    framing=Framing.CORNERS).transform(W, H)
     grid = build_grid(tf)
     assert grid.valid is not None and not grid.valid.all()
     assert np.array_equal(m[..., 3] == 1, grid.valid)

@@ -179,14 +179,20 @@ class JobOption:
     nargs: int | None = None
 
 
-def _opt_names(what: str, example: str) -> Callable[[object, str], list[str]]:
-    """Two non-empty strings (a maker and a model), as a list."""
-    def check(value: object, where: str) -> list[str]:
-        if not (isinstance(value, list | tuple) and len(value) == 2
-                and all(isinstance(v, str) and v.strip() for v in value)):
-            raise ConfigError(f"{where} must be two strings, the {what}'s maker and model "
-                              f"(e.g. {example}), not {value!r}")
-        return [str(v) for v in value]
+def _opt_names(what: str, example: str, focal: bool = False) -> Callable[[object, str], list[Any]]:
+    """Two non-empty strings (a maker and a model), as a list; with ``focal``, optionally a
+    third item, the focal length in mm (a batch job's ``focal_mm`` needs ``sensor_mm``)."""
+    def check(value: object, where: str) -> list[Any]:
+        ok = isinstance(value, list | tuple) and len(value) in ((2, 3) if focal else (2,))
+        ok = ok and all(isinstance(v, str) and v.strip() for v in value[:2])  # type: ignore[index]
+        if ok and len(value) == 3:  # type: ignore[arg-type]
+            f = value[2]  # type: ignore[index]
+            ok = isinstance(f, int | float) and not isinstance(f, bool) and f > 0
+        if not ok:
+            third = " (and optionally the focal length in mm)" if focal else ""
+            raise ConfigError(f"{where} must be two strings, the {what}'s maker and model"
+                              f"{third} (e.g. {example}), not {value!r}")
+        return list(value)  # type: ignore[arg-type]
 
     return check
 
@@ -207,7 +213,8 @@ OPTIONS: dict[str, JobOption] = _options(
               "correct the lens as lensfun's database describes it (pip install "
               "'zbvideo[lensfun]'; 'zbvideo lenses search' lists them); the focal length "
               "from --focal-mm (a prime lens's own without it)",
-              _opt_names("lens", 'lensfun = ["Canon", "Canon EF-S 10-22mm f/3.5-4.5 USM"]'),
+              _opt_names("lens", 'lensfun = ["Canon", "Canon EF-S 10-22mm f/3.5-4.5 USM", 10]',
+                         focal=True),
               metavar=("MAKER", "MODEL"), nargs=2),
     JobOption("lensfun_camera", "--lensfun-camera", "geometry",
               "the camera of --lensfun, for its crop factor (default: the sensor the lens was "
@@ -343,9 +350,14 @@ def _lensfun_lens(s: Mapping[str, Any]) -> Calibration:
             f"in mm: drop {', '.join(given)} (give --focal-mm MM for a zoom lens)")
     from zbvideo.lensdb import lensfun_calibration
 
-    maker, model = s["lensfun"]
+    maker, model, *rest = s["lensfun"]
+    focal = s.get("focal_mm")
+    if rest and focal is not None and float(rest[0]) != float(focal):
+        raise InvalidArgumentError(f"--lensfun names the focal length {rest[0]} mm and "
+                                   f"--focal-mm {focal}: give only one")
     camera = tuple(s["lensfun_camera"]) if s.get("lensfun_camera") else None
-    return lensfun_calibration(maker, model, s.get("focal_mm"), camera)  # type: ignore[arg-type]
+    return lensfun_calibration(maker, model, focal if focal is not None else
+                               (float(rest[0]) if rest else None), camera)  # type: ignore[arg-type]
 
 
 def color_from_settings(s: Mapping[str, Any]) -> ColorOptions:

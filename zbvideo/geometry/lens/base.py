@@ -96,6 +96,9 @@ class LensModel(ABC):
     non_radial_terms: ClassVar[str] = ""
     #: The largest ray angle the model can describe at all (radians).
     max_theta: ClassVar[float] = THETA_CAP
+    #: False for a model calibration files do not name (built by zbvideo itself, e.g. from
+    #: lensfun's database): left out of ``model_names(parametric=True)`` (``--lens-model``).
+    in_files: ClassVar[bool] = True
 
     params: tuple[float, ...]
     #: Edge of the region of validity: the largest ray angle (radians) described.
@@ -387,7 +390,7 @@ def model_names(parametric: bool = False) -> tuple[str, ...]:
         Only the models that take coefficients (those a calibration file can give).
     """
     return tuple(sorted(k for k, cls in _MODELS.items()
-                        if not parametric or max(cls.param_counts) > 0))
+                        if not parametric or (max(cls.param_counts) > 0 and cls.in_files)))
 
 
 def file_model(fmt: str, name: str, general: bool = False) -> type[LensModel] | None:

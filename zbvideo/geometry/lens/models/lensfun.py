@@ -92,6 +92,7 @@ class LensfunModel(LensModel):
     """
 
     name = "lensfun"
+    in_files = False
     param_names = ("projection", "focal", "distortion", "t1", "t2", "t3")
     param_counts = (6,)
 
