@@ -13,9 +13,9 @@ distorted radius ``rd = D(ru)``:
 - distortions ``D``: ``none`` ``ru``; ``poly3`` ``ru (1 - k1 + k1 ru²)``; ``poly5``
   ``ru (1 + k1 ru² + k2 ru⁴)``; ``ptlens`` ``ru (a ru³ + b ru² + c ru + 1 - a - b - c)``.
 
-:class:`LensfunModel` is that radial profile in focal units, ``rd / (F · D'(0))``
-as a function of θ (slope 1 on the axis, as every model), so a
-:class:`~zbvideo.geometry.lens.Lens` with ``fx = fy = F · D'(0)`` units applies it
+:class:`LensfunModel` is that radial profile in focal units, ``rd / (F · s)``
+as a function of θ with ``s = D'(0) g'(0)`` (slope 1 on the axis, as every model), so
+a :class:`~zbvideo.geometry.lens.Lens` with ``fx = fy = F · s`` units applies it
 like any other model. :class:`LensfunLens` holds the numbers a database entry
 gives (projection, distortion terms at the focal length, crop factors, aspect
 ratio, centre offset, focal length in mm) and places the model on a picture
@@ -36,7 +36,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from zbvideo.errors import GeometryError
-from zbvideo.geometry.lens.base import F64, R_CAP, THETA_CAP, LensModel, fold_limit, register
+from zbvideo.geometry.lens.base import (
+    F64,
+    MAX_ITER,
+    R_CAP,
+    LensModel,
+    fold_limit,
+    register,
+)
 from zbvideo.geometry.lens.lens import Calibration, Lens
 
 __all__ = ["DISTORTIONS", "PROJECTIONS", "THOBY_K1", "THOBY_K2", "LensfunCalibration",
@@ -51,8 +58,11 @@ DISTORTIONS: tuple[str, ...] = ("none", "poly3", "poly5", "ptlens")
 THOBY_K1 = 1.47
 THOBY_K2 = 0.713
 
-#: The largest ray angle of each projection (radians): where ``g`` stops increasing.
-_PROJ_CAP = (math.atan(R_CAP), THETA_CAP, math.pi / 2, THETA_CAP, THETA_CAP,
+#: The largest ray angle of each projection (radians): where ``g`` stops increasing, and
+#: 171° for the fisheyes (342° across, past any lens lensfun describes; nearer 180° the
+#: stereographic radius and a fifth-order polynomial of it leave float64's useful range).
+_FISHEYE_CAP = 0.95 * math.pi
+_PROJ_CAP = (math.atan(R_CAP), _FISHEYE_CAP, math.pi / 2, _FISHEYE_CAP, _FISHEYE_CAP,
              math.pi / 2 / THOBY_K2)
 #: lensfun's 35 mm half-diagonal (mm), the reference of its crop factors.
 _HALF_DIAG_35 = math.hypot(36.0, 24.0) / 2.0
@@ -74,13 +84,28 @@ def _g(code: int, th: F64) -> tuple[F64, F64]:
     return THOBY_K1 * np.sin(THOBY_K2 * th), THOBY_K1 * THOBY_K2 * np.cos(THOBY_K2 * th)
 
 
+def _g_inverse(code: int, x: F64) -> F64:
+    """θ of ``g(θ) = x`` for a lensfun type code (``x ≥ 0`` within the type's range)."""
+    if code == 0:
+        return np.arctan(x)
+    if code == 1:
+        return x.copy()
+    if code == 2:
+        return np.arcsin(np.minimum(x, 1.0))
+    if code == 3:
+        return 2.0 * np.arctan(x / 2.0)
+    if code == 4:
+        return 2.0 * np.arcsin(np.minimum(x / 2.0, 1.0))
+    return np.arcsin(np.minimum(x / THOBY_K1, 1.0)) / THOBY_K2
+
+
 @register
 class LensfunModel(LensModel):
     """A lensfun lens: projection ``g`` and radial polynomial ``D`` in lensfun's units.
 
-    ``rd(θ) = D(F · g(θ)) / (F · D'(0))`` in focal lengths: like every model, slope 1
-    on the axis, so the lens's focal length in pixels is ``F · D'(0)`` units
-    (:attr:`axis_slope`; lensfun's polynomials scale the centre by ``D'(0)``).
+    ``rd(θ) = D(F · g(θ)) / (F · s)`` in focal lengths with ``s = D'(0) g'(0)``
+    (:attr:`axis_slope`): like every model, slope 1 on the axis, so the lens's focal
+    length in pixels is ``F · s`` lensfun units.
 
     Parameters (in :attr:`param_names` order): ``projection`` (a code: index into
     :data:`PROJECTIONS`), ``focal`` (``F``, the focal length in lensfun's
@@ -151,9 +176,36 @@ class LensfunModel(LensModel):
 
     @property
     def axis_slope(self) -> float:
-        """``D'(0)``: lensfun's distortion scales the picture's centre by it (``1 - k1``
-        for poly3, ``1 - a - b - c`` for ptlens, 1 otherwise)."""
-        return float(self._poly(np.zeros(1))[1][0])
+        """``D'(0) · g'(0)``: how lensfun's description scales the picture's centre
+        (``D'(0)``: ``1 - k1`` for poly3, ``1 - a - b - c`` for ptlens, 1 otherwise;
+        ``g'(0)``: 1, or ``1.47 · 0.713`` for Thoby's fisheye)."""
+        zero = np.zeros(1)
+        return float(self._poly(zero)[1][0] * _g(int(self.params[0]), zero)[1][0])
+
+    def _inverse_radial(self, rd: F64) -> F64:
+        """θ of radii within ``[0, rd_limit]``: bracketed Newton on the polynomial
+        ``D(ru) = rd · F · s`` (well scaled where ``rd(θ)`` is steep), then ``g⁻¹``."""
+        focal = self.params[1]
+        target = rd * (focal * self.axis_slope)
+        lo = np.zeros_like(target)
+        hi = np.full_like(target, focal * float(_g(int(self.params[0]),
+                                                   np.asarray(self.theta_limit))[0]))
+        ru = np.clip(target / self.axis_slope * _g(int(self.params[0]), np.zeros(1))[1][0],
+                     lo, hi)
+        for _ in range(MAX_ITER):
+            d, dd = self._poly(ru)
+            f = d - target
+            lo = np.where(f <= 0.0, ru, lo)
+            hi = np.where(f >= 0.0, ru, hi)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                nxt = ru - f / dd
+            nxt = np.where((nxt > lo) & (nxt < hi), nxt, 0.5 * (lo + hi))
+            nxt = np.where(f == 0.0, ru, nxt)
+            done = np.abs(nxt - ru) <= 1e-15 * (1.0 + ru)
+            ru = nxt
+            if done.all():
+                break
+        return np.clip(_g_inverse(int(self.params[0]), ru / focal), 0.0, self.theta_limit)
 
     def radial(self, theta: ArrayLike) -> F64:
         th = np.asarray(theta, dtype=np.float64)
@@ -251,7 +303,7 @@ class LensfunLens:
         Returns
         -------
         Lens
-            Square pixels, ``fx = fy = F · D'(0) · size/(2c)``.
+            Square pixels, ``fx = fy = F · s · size/(2c)`` (``s``: :attr:`LensfunModel.axis_slope`).
         """
         # lensfun measures the picture between its first and last pixel centres.
         w, h = float(max(int(width), 2) - 1), float(max(int(height), 2) - 1)
