@@ -300,3 +300,18 @@ def test_batch_key_and_focal_length() -> None:
     assert same.correction.lens == job.correction.lens
     with pytest.raises(Exception, match="give only one"):
         job_from_settings({"lensfun": [*EF_S_10_22, 12], "focal_mm": 14.0})
+
+
+def test_batch_job_by_lens_name(run_main, picture_file: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """A batch job names the lens; a bad one is refused at plan time (exit 2, no output)."""
+    jobs = tmp_path / "jobs.toml"
+    jobs.write_text(f'output_dir = "out"\n[[job]]\ninput = "{picture_file}"\n'
+                    'lensfun = ["Canon", "Canon EF-S 10-22mm f/3.5-4.5 USM"]\n')
+    r = run_main("batch", jobs)
+    assert r.returncode == 2 and "#1: 'lensfun'" in r.stderr and "lensfun = [MAKER, MODEL, MM]" \
+        in r.stderr
+    assert not (tmp_path / "out" / picture_file.name).exists()
+    jobs.write_text(jobs.read_text().replace('USM"]', 'USM", 10]'))
+    r = run_main("batch", jobs)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / picture_file.name).is_file()

@@ -316,7 +316,8 @@ def lensfun_entry(maker: str | None, model: str, focal_mm: float | None = None,
         if not (lo > 0 and math.isclose(lo, hi)):
             raise InvalidArgumentError(
                 f"{name} is a zoom ({lo:g}-{hi:g} mm) and the focal length is unknown: give "
-                "the focal length the picture was taken at with --focal-mm MM")
+                "the focal length the picture was taken at with --focal-mm MM (in a batch job: "
+                "lensfun = [MAKER, MODEL, MM])")
         focal_mm = lo
     focal = float(focal_mm)
     if not (math.isfinite(focal) and focal > 0):

@@ -288,6 +288,12 @@ def _check_files(job: dict[str, Any], settings: dict[str, Any], inputs: list[Pat
     if settings.get("lens"):
         lens, model = settings["lens"], settings.get("lens_model")
         loaders["lens"] = (("lens", lens, str(model)), lambda: load_calibration(lens, model))
+    if settings.get("lensfun"):  # the database lookup (names, focal length) at plan time
+        from zbvideo.jobspec import correction_from_settings
+
+        lf = {k: settings[k] for k in ("lensfun", "lensfun_camera", "focal_mm") if k in settings}
+        loaders["lensfun"] = (("lensfun", repr(sorted(lf.items()))),
+                              lambda: correction_from_settings(lf))
     for key, (ident, load) in loaders.items():
         if ident not in checked:
             try:
