@@ -247,3 +247,11 @@ def test_tilde_of_an_unknown_user_is_a_literal_name(tmp_path: Path) -> None:
                                         'input = "a.mkv"\nhfov = 120\n')
     plan = load_jobs(tmp_path / "jobs.toml")
     assert plan.output_dir == (tmp_path / "~no_such_user_0").resolve()
+
+
+def test_an_output_dir_with_a_nul_character_is_a_config_error(tmp_path: Path) -> None:
+    """Found by tests/test_fuzz.py: pathlib raised ValueError ("embedded null byte")."""
+    jobs = tmp_path / "jobs.toml"
+    jobs.write_text('output_dir = "a\\u0000b"\n[[job]]\ninput = "x.png"\n')
+    with pytest.raises(ConfigError, match="NUL character"):
+        load_jobs(jobs)

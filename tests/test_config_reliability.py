@@ -162,3 +162,13 @@ def test_json_integer_limits() -> None:
 def test_toml_ints_within_the_limit_are_kept() -> None:
     doc = parse_toml(f"a = {MAX_CONFIG_INT}\nb = [-{MAX_CONFIG_INT}]\nc = true\n", "x.toml")
     assert doc == {"a": MAX_CONFIG_INT, "b": [-MAX_CONFIG_INT], "c": True}
+
+
+def test_a_key_with_a_line_break_is_quoted_in_the_message() -> None:
+    """Found by tests/test_fuzz.py: a key "\\n" split the message over two lines."""
+    from zbvideo.configfile import parse_toml
+    from zbvideo.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        parse_toml('[camera]\n"\\n" = 9007199254740993\n', "p.toml")
+    assert "\n" not in str(info.value) and "camera.'\\n'" in str(info.value)

@@ -102,7 +102,9 @@ def _check_ints(value: Any, source: str, where: str) -> None:
                               filename=source, key=where or None)
     elif isinstance(value, dict):
         for k, v in value.items():
-            _check_ints(v, source, f"{where}.{k}" if where else str(k))
+            # A key with a line break or control character is quoted: messages stay one line.
+            name = str(k) if str(k).isprintable() else repr(str(k))
+            _check_ints(v, source, f"{where}.{name}" if where else name)
     elif isinstance(value, list):
         for i, v in enumerate(value):
             _check_ints(v, source, f"{where}[{i}]")

@@ -159,6 +159,9 @@ def load_jobs(path: str | Path) -> BatchPlan:
     if not isinstance(out_dir, str) or not out_dir.strip():
         raise ConfigError("output_dir must be given, a directory name "
                           "(relative to the job file), e.g. output_dir = \"out\"", filename=src)
+    if "\0" in out_dir:  # no file system takes it (pathlib raises ValueError)
+        raise ConfigError(f"output_dir {out_dir!r} holds a NUL character: give a directory "
+                          "name, e.g. output_dir = \"out\"", filename=src)
     out = (base / Path(os.path.expanduser(out_dir))).resolve()
     workers = data.get("workers")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
