@@ -159,6 +159,9 @@ def load_jobs(path: str | Path) -> BatchPlan:
     if not isinstance(out_dir, str) or not out_dir.strip():
         raise ConfigError("output_dir must be given, a directory name "
                           "(relative to the job file), e.g. output_dir = \"out\"", filename=src)
+    if "\0" in out_dir:  # no file system takes it (pathlib raises ValueError)
+        raise ConfigError(f"output_dir {out_dir!r} holds a NUL character: give a directory "
+                          "name, e.g. output_dir = \"out\"", filename=src)
     out = (base / Path(os.path.expanduser(out_dir))).resolve()
     workers = data.get("workers")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
@@ -288,6 +291,12 @@ def _check_files(job: dict[str, Any], settings: dict[str, Any], inputs: list[Pat
     if settings.get("lens"):
         lens, model = settings["lens"], settings.get("lens_model")
         loaders["lens"] = (("lens", lens, str(model)), lambda: load_calibration(lens, model))
+    if settings.get("lensfun"):  # the database lookup (names, focal length) at plan time
+        from zbvideo.jobspec import correction_from_settings
+
+        lf = {k: settings[k] for k in ("lensfun", "lensfun_camera", "focal_mm") if k in settings}
+        loaders["lensfun"] = (("lensfun", repr(sorted(lf.items()))),
+                              lambda: correction_from_settings(lf))
     for key, (ident, load) in loaders.items():
         if ident not in checked:
             try:
