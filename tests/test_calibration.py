@@ -93,12 +93,26 @@ def test_ros_style_yaml_and_model_override(tmp_path: Path) -> None:
     )
     lens = load_calibration(path).lens
     assert type(lens.model) is KannalaBrandt and lens.coeffs == (0.01, -0.02, 0.003, 0.0)
-    assert type(load_calibration(path, "radtan").lens.model) is RadTan
+    # The file names its model: --lens-model may not contradict it (issue 14: it used to
+    # apply radtan silently), and may repeat it.
+    with pytest.raises(InputFileError, match="names the fisheye model, but --lens-model asks "
+                                             "for radtan"):
+        load_calibration(path, "radtan")
+    assert type(load_calibration(path, "fisheye").lens.model) is KannalaBrandt
+    assert type(load_calibration(_no_model(path), "radtan").lens.model) is RadTan
     plumb = tmp_path / "plumb.yaml"
     plumb.write_text(path.read_text().replace("equidistant", "plumb_bob")
                      .replace("cols: 4\n  data: [0.01, -0.02, 0.003, 0]",
                               "cols: 5\n  data: [-0.2, 0.05, 0.001, 0.001, 0]"))
     assert type(load_calibration(plumb).lens.model) is RadTan
+
+
+def _no_model(path: Path) -> Path:
+    """A copy of a calibration without its ``distortion_model`` line."""
+    out = path.with_name("no_model_" + path.name)
+    out.write_text("".join(line for line in path.read_text().splitlines(keepends=True)
+                           if not line.startswith("distortion_model")))
+    return out
 
 
 def test_four_coefficients_without_a_model_are_ambiguous(tmp_path: Path) -> None:

@@ -75,7 +75,8 @@ def _calibration(path: Path, dist: str, model: str | None) -> Path:
 def test_the_shipped_models_are_registered() -> None:
     assert set(model_names()) >= {"pinhole", "radtan", "fisheye", "equidistant", "equisolid",
                                   "orthographic", "stereographic"}
-    assert model_names(parametric=True) == ("fisheye", "radtan")
+    assert model_names(parametric=True) == ("ds", "eucm", "fisheye", "ocam", "radial_poly",
+                                            "radtan")
     assert file_model("opencv", "equidistant", general=True) is model_class("fisheye")
     assert file_model("gyroflow", "opencv_standard") is model_class("radtan")
     assert file_model("gyroflow", "radtan") is None  # a format's own names only
@@ -86,11 +87,12 @@ def test_the_shipped_models_are_registered() -> None:
 def test_toy_model_is_unknown_unless_registered(tmp_path: Path) -> None:
     with pytest.raises(SystemExit):
         build_parser().parse_args(["correct", "in.png", "--lens", "c.yml", "--lens-model", "toy"])
-    with pytest.raises(ConfigError, match="is not one of fisheye, radtan"):
+    with pytest.raises(ConfigError, match="is not one of ds, eucm, fisheye, ocam, radial_poly, radtan"):
         check_setting("lens_model", "toy", "preset")
     with pytest.raises(InvalidArgumentError, match="not one of"):
         model_class("toy")
-    with pytest.raises(InputFileError, match="'toy_ros' is not one of fisheye, radtan"):
+    with pytest.raises(InputFileError, match="'toy_ros' is not one of ds, eucm, fisheye, ocam, "
+                                              "radial_poly, radtan"):
         load_calibration(_calibration(tmp_path / "c.yml", "0.01, 0", "toy_ros"))
 
 
@@ -110,7 +112,7 @@ def test_registered_toy_model_reaches_cli_presets_and_readers(tmp_path: Path,
     for name in ("toy_ros", "toy-alias", None):
         lens = load_calibration(_calibration(tmp_path / "c.yml", "0.01, -0.002", name)).lens
         assert type(lens.model) is toy and lens.coeffs == (0.01, -0.002)
-    four = _calibration(tmp_path / "f.yml", "0.01, 0, 0, 0", "fisheye")
+    four = _calibration(tmp_path / "f.yml", "0.01, 0, 0, 0", None)
     with pytest.raises(GeometryError, match="toy model takes 2 distortion coefficients, got 4"):
         load_calibration(four, "toy")
     # The lens works as any other: round trip, validity region, a corrected picture.

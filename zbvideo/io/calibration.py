@@ -1,6 +1,17 @@
-"""Read lens calibrations people already have: Gyroflow profiles and OpenCV files.
+"""Read lens calibrations people already have: Gyroflow, OpenCV/ROS, Kalibr, OCamCalib.
 
 Files are recognised by their content, never by their extension:
+
+* a **Kalibr camchain** (YAML with ``cam0``, ``cam1`` ... each holding
+  ``camera_model``, ``intrinsics``, ``distortion_model``, ``distortion_coeffs``
+  and ``resolution``): ``pinhole-radtan``, ``pinhole-equidistant``,
+  ``pinhole-none``, ``ds-none``, ``eucm-none`` and ``omni-none`` (the unified
+  model, read as EUCM with β = 1). ``cam0`` is used unless the path ends in
+  ``#camN`` (``camchain.yaml#cam1``);
+* an **OCamCalib** ``calib_results.txt`` (direct polynomial, inverse
+  polynomial, centre row and column, affine ``c d e``, height and width):
+  Scaramuzza's model (``ocam``);
+* a **ROS camera_info** YAML is an OpenCV-style file (below), parsed with PyYAML;
 
 * a JSON object with ``fisheye_params`` or ``calib_dimension`` is a
   **Gyroflow lens profile**: ``calib_dimension {w, h}``, and
@@ -20,6 +31,10 @@ Files are recognised by their content, never by their extension:
   Matrices may be ``!!opencv-matrix`` nodes, ROS-style ``{rows, cols, data}``
   maps or plain sequences.
 
+A file that names a model (``distortion_model``, Kalibr's ``camera_model``) is read
+with that model; ``model`` (``--lens-model``) may only choose one for a file
+that names none. A model zbvideo lacks is refused, naming it and the ones it has.
+
 Every problem (missing key, wrong matrix size, NaN, a model that folds back
 inside the frame ...) raises :class:`~zbvideo.errors.InputFileError` or
 :class:`~zbvideo.errors.GeometryError` naming the file and the key.
@@ -34,6 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from zbvideo.configfile import MAX_CONFIG_INT, parse_json, read_config_text
 from zbvideo.errors import ConfigError, GeometryError, InputFileError
@@ -59,11 +75,13 @@ def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> 
     Parameters
     ----------
     path : path
-        A Gyroflow lens profile (JSON) or an OpenCV FileStorage file (YAML/JSON/XML).
+        A Gyroflow lens profile (JSON), an OpenCV FileStorage or ROS camera_info
+        file (YAML/JSON/XML), a Kalibr camchain (YAML; ``FILE#camN`` picks a
+        camera other than ``cam0``) or an OCamCalib ``calib_results.txt``.
     model : str, optional
         A lens model's name or alias (``fisheye``, ``radtan``, ...; see
-        :func:`~zbvideo.geometry.lens.model_names`): overrides the model the
-        file gives (``--lens-model``).
+        :func:`~zbvideo.geometry.lens.model_names`) for a file that names
+        none (``--lens-model``); refused if the file names another.
 
     Returns
     -------
@@ -77,11 +95,22 @@ def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> 
     GeometryError
         If the values are unusable (wrong sizes, NaN, non-increasing model).
     """
+    path, camera = _split_camera(path)
     p = check_input(path)
     override = model_class(model) if model is not None else None
     # Regular files only, bounded in size, UTF-8 (a BOM is fine): ConfigError naming the file.
     text = read_config_text(p, "lens file").removeprefix("\ufeff")
     head = text.lstrip()[:1]
+    doc = _plain_yaml(text) if head not in ("{", "<", "%") else None
+    if isinstance(doc, dict) and _is_kalibr(doc):
+        return _kalibr(p, doc, camera or "cam0", override)
+    if camera is not None:
+        raise InputFileError(f"'#{camera}' picks a camera of a Kalibr camchain, but this is "
+                             "not one: drop the suffix", filename=p)
+    if _OCAM_MARK.search(text):
+        return _ocam(p, text, override)
+    if isinstance(doc, dict) and "camera_matrix" in doc:  # ROS camera_info, plain YAML
+        return _opencv(p, _JsonNode(doc), override)
     if head == "{":
         doc = _parse_json(p, text)
         if isinstance(doc, dict) and ("fisheye_params" in doc or "calib_dimension" in doc):
@@ -286,7 +315,10 @@ def _opencv(p: Path, root: _JsonNode | _CvNode, override: type[LensModel] | None
                                  "needed to scale it to the footage", filename=p)
         size.append(_int(p, k, n.to_python()))
     m = root.get("distortion_model")
-    model = override or _opencv_model(p, m.to_python() if m is not None else None, dist.size)
+    name = m.to_python() if m is not None else None
+    if name is not None and override is not None:
+        _agree(p, "distortion_model", name, _opencv_model(p, name, dist.size), override)
+    model = override or _opencv_model(p, name, dist.size)
     return Calibration(_lens(p, model, size[0], size[1], kmat, dist))
 
 
@@ -298,9 +330,12 @@ def _opencv_model(p: Path, name: Any, count: int) -> type[LensModel]:
             raise InputFileError(f"'distortion_model' must be a name (one of {known})", filename=p)
         found = file_model("opencv", name, general=True)
         if found is None:
-            raise InputFileError(f"'distortion_model' {name!r} is not one of {known}", filename=p)
+            raise InputFileError(f"'distortion_model' {name!r} is not one of {known}: "
+                                 "zbvideo lacks that model; convert the calibration to one "
+                                 "of these", filename=p)
         return found
-    fits = [c for c in map(model_class, model_names(parametric=True)) if c.accepts(count)]
+    fits = [c for c in map(model_class, model_names(parametric=True))
+            if c.by_count and c.accepts(count)]
     if len(fits) == 1:
         return fits[0]
     if not fits:
@@ -388,5 +423,170 @@ def _vector(p: Path, key: str, value: Any) -> np.ndarray:
 def _lens(p: Path, model: type[LensModel], width: int, height: int, kmat: np.ndarray,
           dist: np.ndarray) -> Lens:
     lens_model = model.parse((float(c) for c in dist), str(p))
+    f0 = getattr(lens_model, "f0", None)  # the ocam model fixes its focal length: -a0
+    if f0 is not None and not (math.isclose(kmat[0, 0], f0, rel_tol=1e-9)
+                               and math.isclose(kmat[1, 1], f0, rel_tol=1e-9)):
+        raise GeometryError(f"the ocam model's camera matrix must have fx = fy = -a0 = {f0}, "
+                            f"got fx={kmat[0, 0]}, fy={kmat[1, 1]}", filename=p)
     return Lens(lens_model, width, height, float(kmat[0, 0]), float(kmat[1, 1]),
                 float(kmat[0, 2]), float(kmat[1, 2]), source=str(p))
+
+
+# -- the model a file names and --lens-model ---------------------------------------------------
+def _agree(p: Path, key: str, named: Any, found: type[LensModel],
+           override: type[LensModel]) -> None:
+    """Refuse a ``--lens-model`` that contradicts the model the file names."""
+    if found is not override:
+        raise InputFileError(
+            f"{key} {named!r} names the {found.name} model, but --lens-model asks for "
+            f"{override.name}: drop --lens-model (it is only for files that name no model) "
+            "or use a calibration of that model", filename=p)
+
+
+# -- plain YAML (Kalibr, ROS) ---------------------------------------------------------------------
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, also reading ``1e-5`` (no dot: a string in YAML 1.1) as a number."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def _plain_yaml(text: str) -> Any:
+    """The document of plain YAML text, or None if it is not (OpenCV's dialect, XML ...)."""
+    try:
+        return yaml.load(text, Loader=_Loader)  # a SafeLoader: plain data only
+    except (yaml.YAMLError, ValueError, RecursionError):
+        return None
+
+
+_CAMERA = re.compile(r"^cam\d+$")
+
+
+def _split_camera(path: str | os.PathLike[str]) -> tuple[str | os.PathLike[str], str | None]:
+    """``camchain.yaml#cam1`` → (``camchain.yaml``, ``cam1``); other paths as they are."""
+    text = os.fspath(path)
+    if isinstance(text, str) and "#" in text and not os.path.exists(text):
+        base, _, cam = text.rpartition("#")
+        if _CAMERA.match(cam):
+            return base, cam
+    return path, None
+
+
+def _is_kalibr(doc: dict[Any, Any]) -> bool:
+    return any(isinstance(k, str) and _CAMERA.match(k) and isinstance(v, dict)
+               and ("camera_model" in v or "intrinsics" in v) for k, v in doc.items())
+
+
+#: Kalibr's (camera_model, distortion_model) pairs zbvideo reads: model name, intrinsics count.
+_KALIBR = {
+    ("pinhole", "radtan"): ("radtan", 4),
+    ("pinhole", "equidistant"): ("fisheye", 4),
+    ("pinhole", "equi"): ("fisheye", 4),
+    ("pinhole", "none"): ("pinhole", 4),
+    ("ds", "none"): ("ds", 6),
+    ("eucm", "none"): ("eucm", 6),
+    ("omni", "none"): ("eucm", 5),
+}
+
+
+def _kalibr(p: Path, doc: dict[Any, Any], camera: str,
+            override: type[LensModel] | None) -> Calibration:
+    """One camera of a Kalibr camchain."""
+    cams = sorted(k for k in doc if isinstance(k, str) and _CAMERA.match(k))
+    cam = doc.get(camera)
+    if not isinstance(cam, dict):
+        raise InputFileError(f"Kalibr camchain has no camera {camera!r} (it has "
+                             f"{', '.join(cams)}): pick one with FILE#camN", filename=p)
+    where = f"{camera}."
+    cmodel = str(cam.get("camera_model", "pinhole")).strip().lower()
+    dmodel = str(cam.get("distortion_model", "none")).strip().lower()
+    supported = ", ".join(sorted({f"{c}-{'equi' if d == 'equidistant' else d}"
+                                  for c, d in _KALIBR if d != "equi"}))
+    entry = _KALIBR.get((cmodel, dmodel))
+    if entry is None:
+        raise InputFileError(
+            f"{camera}: Kalibr camera model '{cmodel}-{dmodel}' is not supported (zbvideo "
+            f"reads {supported}); recalibrate with one of those (e.g. kalibr --models ds-none)",
+            filename=p)
+    found = model_class(entry[0])
+    if override is not None:
+        _agree(p, f"{camera} camera model", f"{cmodel}-{dmodel}", found, override)
+    for k in ("intrinsics", "resolution"):
+        if k not in cam:
+            raise InputFileError(f"Kalibr camchain without '{where}{k}'", filename=p,
+                                 key=where + k)
+    intr = _vector(p, where + "intrinsics", cam["intrinsics"])
+    if intr.size != entry[1]:
+        raise GeometryError(f"'{where}intrinsics' of a {cmodel} camera must hold {entry[1]} "
+                            f"values, got {intr.size}", filename=p, key=where + "intrinsics")
+    res = cam["resolution"]
+    if not isinstance(res, list) or len(res) != 2:
+        raise GeometryError(f"'{where}resolution' must be [width, height]", filename=p,
+                            key=where + "resolution")
+    width = _int(p, where + "resolution[0]", res[0])
+    height = _int(p, where + "resolution[1]", res[1])
+    dist_raw = cam.get("distortion_coeffs") or []
+    dist = _vector(p, where + "distortion_coeffs", dist_raw) if dist_raw else np.zeros(0)
+    fx, fy, cx, cy = (float(v) for v in intr[-4:])
+    if cmodel == "ds" or cmodel == "eucm":
+        dist = intr[:2]
+    elif cmodel == "omni":  # unified model = EUCM with alpha = xi/(1+xi), beta = 1
+        xi = float(intr[0])
+        if not xi > -1.0:
+            raise GeometryError(f"'{where}intrinsics' xi = {xi} must be > -1", filename=p,
+                                key=where + "intrinsics")
+        dist = np.array([xi / (1.0 + xi), 1.0])
+        fx, fy = fx / (1.0 + xi), fy / (1.0 + xi)
+    kmat = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    return Calibration(_lens(p, found, width, height, kmat, dist))
+
+
+# -- OCamCalib ------------------------------------------------------------------------------------
+_OCAM_MARK = re.compile(r"^\s*#\s*polynomial coefficients for the DIRECT mapping",
+                        re.IGNORECASE | re.MULTILINE)
+
+
+def _ocam(p: Path, text: str, override: type[LensModel] | None) -> Calibration:
+    """OCamCalib's ``calib_results.txt``: pol, invpol, centre (row, col), c d e, height width."""
+    found = model_class("ocam")
+    if override is not None:
+        _agree(p, "OCamCalib file", "ocam", found, override)
+    rows: list[list[float]] = []
+    for line in text.splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        try:
+            rows.append([float(v) for v in line.split()])
+        except ValueError:
+            raise InputFileError(f"OCamCalib file line {line[:40]!r} is not a list of "
+                                 "numbers", filename=p) from None
+    names = ("direct polynomial", "inverse polynomial", "centre", "affine parameters",
+             "image size")
+    if len(rows) < 5:
+        raise InputFileError(f"OCamCalib file without its {names[len(rows)]} (it needs five "
+                             "lines of numbers: pol, invpol, centre, c d e, height width)",
+                             filename=p)
+    pol_line, inv_line, centre, affine, size = rows[:5]
+    for key, line in (("direct polynomial", pol_line), ("inverse polynomial", inv_line)):
+        if not line or line[0] != int(line[0]) or int(line[0]) != len(line) - 1:
+            raise InputFileError(f"OCamCalib {key}: the count {line[:1]} does not match the "
+                                 f"{len(line) - 1} coefficients that follow", filename=p)
+    for key, line, n in (("centre", centre, 2), ("affine parameters", affine, 3),
+                         ("image size", size, 2)):
+        if len(line) != n:
+            raise InputFileError(f"OCamCalib {key} must be {n} numbers, got {len(line)}",
+                                 filename=p)
+    pol = pol_line[1:]
+    if not all(math.isfinite(v) for v in (*pol, *centre, *affine)):
+        raise GeometryError("OCamCalib file holds NaN or infinite values", filename=p)
+    height = _int(p, "image size (height)", size[0])
+    width = _int(p, "image size (width)", size[1])
+    model = found.parse([*affine, *pol], str(p))
+    f0 = float(model.f0)  # type: ignore[attr-defined]
+    # Row and column of the centre (0-based, OCamCalib's C convention) → x = column, y = row.
+    return Calibration(Lens(model, width, height, f0, f0, float(centre[1]), float(centre[0]),
+                            source=str(p)))

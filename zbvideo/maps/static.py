@@ -70,8 +70,11 @@ def radial_function(tf: ViewTransform) -> Callable[[NDArray[np.float64]], NDArra
             with np.errstate(invalid="ignore", divide="ignore"):
                 return np.where(rho > 0, k * r / rho, k / drho0)
     else:
-        # Every model has d rd/dθ = 1 on the axis, so M(0) = k / (dρ/dθ)(0).
+        # M(0) = k · (d rd/dθ)(0) / (dρ/dθ)(0); the slope is 1 for most models (then k is
+        # used as is), 1/(1+ξ) for the double sphere.
         drho0 = float(tf.drho_dtheta0(lam))
+        slope0 = float(lens._radial_slope(np.zeros(())))
+        k0 = k if slope0 == 1.0 else k * slope0
         th_max = tf.theta_max
 
         def M(s: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -80,7 +83,7 @@ def radial_function(tf: ViewTransform) -> Callable[[NDArray[np.float64]], NDArra
             ok = theta <= lens.theta_limit
             rd = np.where(ok, lens.radial(np.where(ok, theta, 0.0)), np.nan)
             with np.errstate(invalid="ignore", divide="ignore"):
-                return np.where(rho > 0, k * rd / rho, k / drho0)
+                return np.where(rho > 0, k * rd / rho, k0 / drho0)
 
     return M
 

@@ -40,6 +40,7 @@ __all__ = [
     "fold_limit",
     "model_class",
     "model_names",
+    "newton_increasing",
     "register",
     "unregister",
 ]
@@ -96,6 +97,9 @@ class LensModel(ABC):
     non_radial_terms: ClassVar[str] = ""
     #: The largest ray angle the model can describe at all (radians).
     max_theta: ClassVar[float] = THETA_CAP
+    #: Whether a calibration file that names no model may be taken to mean this one
+    #: because of its coefficient count (False for models a count cannot tell apart).
+    by_count: ClassVar[bool] = True
 
     params: tuple[float, ...]
     #: Edge of the region of validity: the largest ray angle (radians) described.
@@ -209,34 +213,9 @@ class LensModel(ABC):
     def _newton_radial(self, rd: F64) -> F64:
         """Bracketed Newton for ``rd(θ) = rd`` on ``[0, theta_limit]`` (rd within range).
 
-        A Newton step that leaves the current bracket is replaced by bisection,
-        so it always converges; it stops when the step is below 1e-15 rad.
+        See :func:`newton_increasing`.
         """
-        lo = np.zeros_like(rd)
-        hi = np.full_like(rd, self.theta_limit)
-        # Start from the equidistant guess, clamped into the bracket.
-        th = np.clip(rd, lo, hi)
-        active = np.ones(rd.shape, dtype=bool)
-        for _ in range(MAX_ITER):
-            idx = np.flatnonzero(active)
-            if idx.size == 0:
-                break
-            t = th.flat[idx]
-            f = self.radial(t) - rd.flat[idx]
-            lo_i, hi_i = lo.flat[idx], hi.flat[idx]
-            lo_i = np.where(f <= 0.0, t, lo_i)
-            hi_i = np.where(f >= 0.0, t, hi_i)
-            d = self.radial_slope(t)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                tn = t - f / d
-            outside = ~((tn > lo_i) & (tn < hi_i))
-            tn = np.where(outside, 0.5 * (lo_i + hi_i), tn)
-            step = np.abs(tn - t)
-            th.flat[idx] = np.where(f == 0.0, t, tn)
-            lo.flat[idx], hi.flat[idx] = lo_i, hi_i
-            done = (f == 0.0) | (step <= 1e-15) | (hi_i - lo_i <= 1e-15)
-            active.flat[idx[done]] = False
-        return th
+        return newton_increasing(self.radial, self.radial_slope, rd, self.theta_limit)
 
     # -- the 2-D maps ---------------------------------------------------------------------
     def project(self, theta: F64, cpsi: F64, spsi: F64) -> tuple[F64, F64]:
@@ -280,6 +259,56 @@ class LensModel(ABC):
 
 
 _M = TypeVar("_M", bound=LensModel)
+
+
+def newton_increasing(fun: Callable[[F64], F64], slope: Callable[[F64], F64], target: F64,
+                      hi_limit: float) -> F64:
+    """Solve ``fun(x) = target`` for an increasing ``fun`` on ``[0, hi_limit]``.
+
+    Bracketed (safeguarded) Newton: a step that leaves the current bracket is
+    replaced by bisection, so it always converges; it stops when the step is
+    below 1e-15. Started at ``x = target`` (clamped), the guess of a model
+    whose slope is 1 on the axis.
+
+    Parameters
+    ----------
+    fun, slope : callable
+        The function and its derivative (float64 arrays in and out).
+    target : numpy.ndarray of float64
+        Values within ``[fun(0), fun(hi_limit)]``.
+    hi_limit : float
+        The end of the bracket.
+
+    Returns
+    -------
+    numpy.ndarray of float64
+        ``x`` with ``fun(x) = target``, same shape as ``target``.
+    """
+    rd = target
+    lo = np.zeros_like(rd)
+    hi = np.full_like(rd, hi_limit)
+    th = np.clip(rd, lo, hi)
+    active = np.ones(rd.shape, dtype=bool)
+    for _ in range(MAX_ITER):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        t = th.flat[idx]
+        f = fun(t) - rd.flat[idx]
+        lo_i, hi_i = lo.flat[idx], hi.flat[idx]
+        lo_i = np.where(f <= 0.0, t, lo_i)
+        hi_i = np.where(f >= 0.0, t, hi_i)
+        d = slope(t)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tn = t - f / d
+        outside = ~((tn > lo_i) & (tn < hi_i))
+        tn = np.where(outside, 0.5 * (lo_i + hi_i), tn)
+        step = np.abs(tn - t)
+        th.flat[idx] = np.where(f == 0.0, t, tn)
+        lo.flat[idx], hi.flat[idx] = lo_i, hi_i
+        done = (f == 0.0) | (step <= 1e-15) | (hi_i - lo_i <= 1e-15)
+        active.flat[idx[done]] = False
+    return th
 
 
 def fold_limit(slope: Callable[[F64], F64], cap: float) -> float:
