@@ -49,10 +49,13 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
     g.add_argument("--pixel-aspect", type=float, metavar="R",
                    help="pixel aspect ratio (default: the stream's, 1 for stills)")
     g.add_argument("--lens", metavar="FILE",
-                   help="lens calibration (Gyroflow profile, OpenCV YAML/JSON): the focal "
-                        "length and distortion then come from it, corrected in the same pass")
+                   help="lens calibration (Gyroflow profile, OpenCV or ROS YAML/JSON, Kalibr "
+                        "camchain: FILE#cam1 picks a camera other than cam0, OCamCalib "
+                        "calib_results.txt; docs/lenses.md): the focal length and "
+                        "distortion then come from it, corrected in the same pass")
     g.add_argument("--lens-model", choices=model_names(parametric=True),
-                   help="distortion model of --lens, overriding the file's")
+                   help="distortion model of --lens, for a file that names none (refused "
+                        "if the file names another)")
     t = p.add_argument_group("transformation")
     t.add_argument("--lambda", dest="lam", type=float, metavar="L",
                    help=f"λ in [0, 1]: 0 keeps shapes (stereographic), 1 keeps lines "

@@ -15,12 +15,16 @@ The unprojection is the paper's closed form.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from zbvideo.errors import GeometryError
-from zbvideo.geometry.lens.base import F64, THETA_CAP, LensModel, fold_limit, register
+from zbvideo.geometry.lens.base import F64, LensModel, fold_limit, register
+
+#: Largest ray angle examined (just short of 180°, so that rd stays finite).
+_CAP = math.pi * (1.0 - 1e-6)
 
 __all__ = ["DoubleSphere"]
 
@@ -39,8 +43,8 @@ class DoubleSphere(LensModel):
     param_counts = (2,)
     by_count = False
 
-    def __init__(self, params: ArrayLike = (), where: str = "lens") -> None:
-        vals = tuple(float(c) for c in np.atleast_1d(np.asarray(params, dtype=np.float64)))
+    def __init__(self, params: Iterable[float] = (), where: str = "lens") -> None:
+        vals = tuple(float(c) for c in params)
         if len(vals) == 2 and all(math.isfinite(v) for v in vals):
             xi, alpha = vals
             if not (xi > -1.0 and 0.0 <= alpha <= 1.0):
@@ -57,11 +61,10 @@ class DoubleSphere(LensModel):
 
     def _find_theta_limit(self) -> float:
         w2 = self.w2
-        cap = THETA_CAP if w2 >= 1.0 else min(THETA_CAP, math.acos(max(-w2, -1.0)))
+        cap = _CAP if w2 >= 1.0 else min(_CAP, math.acos(max(-w2, -1.0)))
         # Strictly inside the boundary (there the image radius stops growing), and never
         # past a fold of rd(θ) (none for valid parameters; the check costs little).
-        cap = cap * (1.0 - 1e-9)
-        return fold_limit(self.radial_slope, cap)
+        return _limit(self, cap * (1.0 - 1e-9))
 
     def _den(self, theta: F64) -> tuple[F64, F64, F64, F64]:
         xi, alpha = self.params
@@ -91,3 +94,21 @@ class DoubleSphere(LensModel):
             k = (mz * xi + np.sqrt(mz * mz + (1.0 - xi * xi) * r2)) / (mz * mz + r2)
         th = np.arctan2(k * rd, k * mz - xi)
         return np.clip(np.where(rd > 0, th, 0.0), 0.0, self.theta_limit)
+
+
+#: Largest image radius described (focal lengths): where the denominator nears 0 the
+#: radius grows without bound; no picture reaches this far.
+RD_CAP = 1e4
+
+
+def _limit(model: DoubleSphere, cap: float) -> float:
+    """First angle in ``[0, cap]`` where ``rd`` stops increasing, its denominator reaches 0
+    or ``rd`` reaches :data:`RD_CAP`."""
+
+    def slope(theta: F64) -> F64:
+        den = model._den(theta)[3]
+        with np.errstate(invalid="ignore"):
+            ok = (den > 0.0) & (model.radial(theta) < RD_CAP)
+        return np.where(ok, model.radial_slope(theta), -1.0)
+
+    return fold_limit(slope, cap)

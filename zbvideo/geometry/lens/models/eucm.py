@@ -14,12 +14,16 @@ Region of validity (as Basalt's implementation): rays with ``z > -w ρ``,
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from zbvideo.errors import GeometryError
-from zbvideo.geometry.lens.base import F64, THETA_CAP, LensModel, fold_limit, register
+from zbvideo.geometry.lens.base import F64, LensModel, fold_limit, register
+
+#: Largest ray angle examined (just short of 180°, so that rd stays finite).
+_CAP = math.pi * (1.0 - 1e-6)
 
 __all__ = ["EnhancedUnified"]
 
@@ -34,8 +38,8 @@ class EnhancedUnified(LensModel):
     param_counts = (2,)
     by_count = False
 
-    def __init__(self, params: ArrayLike = (), where: str = "lens") -> None:
-        vals = tuple(float(c) for c in np.atleast_1d(np.asarray(params, dtype=np.float64)))
+    def __init__(self, params: Iterable[float] = (), where: str = "lens") -> None:
+        vals = tuple(float(c) for c in params)
         if len(vals) == 2 and all(math.isfinite(v) for v in vals):
             alpha, beta = vals
             if not (0.0 <= alpha <= 1.0 and beta > 0.0):
@@ -46,10 +50,10 @@ class EnhancedUnified(LensModel):
     def _find_theta_limit(self) -> float:
         alpha, beta = self.params
         w = alpha / (1.0 - alpha) if alpha <= 0.5 else (1.0 - alpha) / alpha
-        cap = THETA_CAP
+        cap = _CAP
         if w < 1.0:
             cap = min(cap, math.pi / 2 + math.atan(w * math.sqrt(beta) / math.sqrt(1.0 - w * w)))
-        return fold_limit(self.radial_slope, cap * (1.0 - 1e-9))
+        return _limit(self, cap * (1.0 - 1e-9))
 
     def _den(self, theta: F64) -> tuple[F64, F64, F64, F64]:
         alpha, beta = self.params
@@ -80,3 +84,21 @@ class EnhancedUnified(LensModel):
                 + 1.0 - alpha)
         th = np.arctan2(rd, mz)
         return np.clip(np.where(rd > 0, th, 0.0), 0.0, self.theta_limit)
+
+
+#: Largest image radius described (focal lengths): where the denominator nears 0 the
+#: radius grows without bound; no picture reaches this far.
+RD_CAP = 1e4
+
+
+def _limit(model: EnhancedUnified, cap: float) -> float:
+    """First angle in ``[0, cap]`` where ``rd`` stops increasing, its denominator reaches 0
+    or ``rd`` reaches :data:`RD_CAP`."""
+
+    def slope(theta: F64) -> F64:
+        den = model._den(theta)[3]
+        with np.errstate(invalid="ignore"):
+            ok = (den > 0.0) & (model.radial(theta) < RD_CAP)
+        return np.where(ok, model.radial_slope(theta), -1.0)
+
+    return fold_limit(slope, cap)

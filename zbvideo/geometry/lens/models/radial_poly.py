@@ -10,6 +10,7 @@ axis. Valid up to the first fold (``d rd/dθ ≤ 0``), inverted by bracketed New
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -34,8 +35,8 @@ class RadialPolynomial(LensModel):
     by_count = False
     max_theta = _CAP
 
-    def __init__(self, params: ArrayLike = (), where: str = "lens") -> None:
-        vals = tuple(float(c) for c in np.atleast_1d(np.asarray(params, dtype=np.float64)))
+    def __init__(self, params: Iterable[float] = (), where: str = "lens") -> None:
+        vals = tuple(float(c) for c in params)
         if vals and math.isfinite(vals[0]) and not vals[0] > 0.0:
             raise GeometryError(f"{where}: the radial_poly model's k1 (the slope on the axis) "
                                 f"must be > 0, got {vals[0]}")
