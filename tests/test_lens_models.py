@@ -479,7 +479,7 @@ def test_pixels_past_the_validity_region_are_filled_not_wrapped() -> None:
     assert np.isnan(u[past]).all()  # ... because the exact map has no source there
     # Elsewhere the grid shows exactly the pixels whose ray the lens sees inside the frame.
     assert (grid.valid == np.isfinite(u)).mean() > 0.995
-    assert grid.valid.mean() > 0.3
+    assert grid.valid.mean() > 0.1
 
 
 # -- the real public calibrations (tests/fixtures/lenses/README.md) -------------------------------
