@@ -87,7 +87,8 @@ def test_the_shipped_models_are_registered() -> None:
 def test_toy_model_is_unknown_unless_registered(tmp_path: Path) -> None:
     with pytest.raises(SystemExit):
         build_parser().parse_args(["correct", "in.png", "--lens", "c.yml", "--lens-model", "toy"])
-    with pytest.raises(ConfigError, match="is not one of ds, eucm, fisheye, ocam, radial_poly, radtan"):
+    with pytest.raises(ConfigError,
+                       match="is not one of ds, eucm, fisheye, ocam, radial_poly, radtan"):
         check_setting("lens_model", "toy", "preset")
     with pytest.raises(InvalidArgumentError, match="not one of"):
         model_class("toy")
