@@ -247,3 +247,23 @@ def test_kalibr_pinhole_without_distortion_and_scientific_numbers(tmp_path: Path
     assert lens.model.name == "pinhole" and lens.cy == 240.0
     assert math.degrees(lens.corner_theta()) == pytest.approx(
         math.degrees(math.atan(math.hypot(320.5, 240.5) / 400)), abs=1e-9)
+
+
+def test_gyroflow_profile_names_its_model(tmp_path: Path) -> None:
+    hero9 = FIX / "GoPro_HERO9_Black_Wide_16by9.json"
+    assert load_calibration(hero9, "fisheye").lens == load_calibration(hero9).lens
+    with pytest.raises(InputFileError, match="names the fisheye model, but --lens-model asks "
+                                             "for radtan"):
+        load_calibration(hero9, "radtan")
+
+
+def test_yaml_aliases_are_refused(tmp_path: Path) -> None:
+    # Nested aliases could expand a small file into a huge matrix: not accepted.
+    path = tmp_path / "bomb.yaml"
+    levels = ["a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+    levels += [f"a{i}: &a{i} [*a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, *a{i - 1}, "
+               f"*a{i - 1}, *a{i - 1}, *a{i - 1}]" for i in range(1, 9)]
+    path.write_text("\n".join(levels) + "\nimage_width: 640\nimage_height: 480\n"
+                    "camera_matrix: *a8\ndistortion_coefficients: [0, 0, 0, 0, 0]\n")
+    with pytest.raises((InputFileError, GeometryError), match="camera_matrix|not a readable"):
+        load_calibration(path)

@@ -197,6 +197,8 @@ def _gyroflow(p: Path, doc: dict[str, Any], override: type[LensModel] | None) ->
         raise InputFileError(
             f"Gyroflow distortion model {name or mid!r} is not supported (only "
             f"{' and '.join(file_model_names('gyroflow'))} are)", filename=p)
+    if override is not None:
+        _agree(p, "Gyroflow profile", name or found.name, found, override)
     key = "calib_params" if standard else "fisheye_params"
     params = doc.get(key)
     if not isinstance(params, dict):
@@ -445,7 +447,16 @@ def _agree(p: Path, key: str, named: Any, found: type[LensModel],
 
 # -- plain YAML (Kalibr, ROS) ---------------------------------------------------------------------
 class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, also reading ``1e-5`` (no dot: a string in YAML 1.1) as a number."""
+    """PyYAML's safe loader, also reading ``1e-5`` (no dot: a string in YAML 1.1) as a number.
+
+    Aliases are refused (no calibration writes them; nested ones could expand a small
+    file into a huge matrix).
+    """
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            raise yaml.YAMLError("YAML aliases are not accepted in a lens file")
+        return super().compose_node(parent, index)
 
 
 _Loader.add_implicit_resolver(
