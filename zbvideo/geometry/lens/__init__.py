@@ -18,6 +18,15 @@ class each in :mod:`zbvideo.geometry.lens.models`, registered by name:
   ``θ (1 + k1θ² + k2θ⁴ + k3θ⁶ + k4θ⁸)``; coefficients ``k1 k2 k3 k4``;
 - ``equidistant`` ``θ``, ``equisolid`` ``2 sin(θ/2)``, ``orthographic``
   ``sin θ``, ``stereographic`` ``2 tan(θ/2)`` (ideal fisheyes, no coefficients).
+- ``ds``: Double Sphere, ``sin θ / (α d₂ + (1-α)(ξ + cos θ))``; coefficients ``xi alpha``;
+- ``eucm``: Enhanced Unified, ``sin θ / (α √(β sin²θ + cos²θ) + (1-α) cos θ)``;
+  coefficients ``alpha beta``;
+- ``ocam``: Scaramuzza/OCamCalib, ``θ(r) = atan2(r, -pol(r))`` plus an affine term;
+  coefficients ``c d e a0 … aN`` (``fx = fy = -a0``);
+- ``radial_poly``: ``k1 θ + k2 θ² + … + kN θᴺ``; coefficients ``k1 … kN``.
+
+``ds`` and ``eucm`` have regions of validity from their papers (reaching past 90°);
+the others end at the first fold of their fitted function (see below).
 
 Region of validity. A fitted polynomial describes the lens only where it is
 increasing: past the first angle where ``d rd/dθ ≤ 0`` it *folds back* (two
