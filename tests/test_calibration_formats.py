@@ -70,6 +70,10 @@ def test_kalibr_camchain_cameras(chain: Path) -> None:
     assert cam1.fov_deg()["hfov"] > 180
     with pytest.raises(InputFileError, match=r"no camera 'cam4' \(it has cam0, cam1\)"):
         load_calibration(f"{chain}#cam4")
+    # The file behind the suffix (what a batch job's cache key digests).
+    from zbvideo.io.calibration import calibration_file
+    assert calibration_file(f"{chain}#cam1") == str(chain)
+    assert calibration_file("no/such#file") == "no/such#file"
 
 
 def test_kalibr_calibration_scales_to_the_footage(chain: Path) -> None:

@@ -133,7 +133,11 @@ def output_name(src: Path, codec: str | None) -> str:
 def _fingerprint(settings: dict[str, Any]) -> str:
     doc = {k: (v if isinstance(v, int | float | str | None) else repr(v))
            for k, v in sorted(settings.items())}
-    doc["_files"] = {k: file_digest(settings[k]) for k in (*_PATH_SETTINGS, "ocio_config")
+    from zbvideo.io.calibration import calibration_file  # FILE#cam1: the camchain's digest
+
+    doc["_files"] = {k: file_digest(calibration_file(settings[k]) if k == "lens"
+                                    else settings[k])
+                     for k in (*_PATH_SETTINGS, "ocio_config")
                      if k in settings and not settings[k].startswith("ocio://")}
     doc["_zbvideo"] = zbvideo.__version__
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()

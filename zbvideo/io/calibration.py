@@ -64,7 +64,7 @@ from zbvideo.geometry.lens import (
 )
 from zbvideo.io.output import check_input
 
-__all__ = ["load_calibration"]
+__all__ = ["calibration_file", "load_calibration"]
 
 _DIST_KEYS = ("distortion_coefficients", "dist_coeffs", "distortion_coeffs")
 
@@ -484,6 +484,11 @@ def _split_camera(path: str | os.PathLike[str]) -> tuple[str | os.PathLike[str],
         if _CAMERA.match(cam):
             return base, cam
     return path, None
+
+
+def calibration_file(path: str | os.PathLike[str]) -> str:
+    """The file a ``--lens`` value reads: ``camchain.yaml#cam1`` → ``camchain.yaml``."""
+    return os.fspath(_split_camera(path)[0])
 
 
 def _is_kalibr(doc: dict[Any, Any]) -> bool:
