@@ -561,3 +561,18 @@ def test_real_ros_camera_info_matches_opencv(tmp_path: Path) -> None:
     r = zbvideo("correct", str(img), "-o", str(tmp_path / "o.png"), "--lens", str(path),
                 "--lambda", "1")
     assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_grid_matches_the_exact_map(name: str) -> None:
+    # The radial table path (rd odd in θ: ds, eucm) and the per-pixel one (even terms in θ:
+    # radial_poly, this ocam polynomial; affine terms) both agree with the exact map.
+    from zbvideo.maps.static import max_grid_error
+    lens = Lens(name, W, H, *{"ds": (330.0, 330.0), "eucm": (300.0, 300.0),
+                              "radial_poly": (290.0, 290.0), "ocam": (330.0, 330.0)}[name],
+                322.3, 237.6,
+                {"ds": DS_P, "eucm": EUCM_P, "radial_poly": POLY_K,
+                 "ocam": (*OCAM_CDE, -330.0, 0.0, 5.0e-4, -2.0e-7, 2.0e-10)}[name])
+    assert lens.model.odd_in_theta == (name in ("ds", "eucm"))
+    tf = ViewTransform(lens.camera(), LambdaField.constant(0.5), lens=lens)
+    assert max_grid_error(tf, build_grid(tf), rows=7) < 1.5e-4

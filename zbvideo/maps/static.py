@@ -12,11 +12,13 @@ A per-direction λ is solved exactly per pixel. A radial profile in place of
 Equation 1 (:attr:`ViewTransform.profile`, the optimal minimax map) takes the
 same table path with its own inverse.
 
-With a radially symmetric real lens (Kannala–Brandt fisheye, radial-only
-radtan, the ideal fisheyes) the composite map (Equation 1 inverse, then the
-lens) is still radial, ``M(ρ²) = k · rd(θ(ρ)) / ρ``, and takes the same table
-path; with tangential terms the Equation 1 inverse θ(ρ²) is tabulated the same
-way and the lens's closed-form projection is applied per pixel.
+With a radially symmetric real lens whose ``rd(θ)`` is odd in θ (Kannala–Brandt
+fisheye, radial-only radtan, the ideal fisheyes, double sphere, EUCM) the
+composite map (Equation 1 inverse, then the lens) is still radial,
+``M(ρ²) = k · rd(θ(ρ)) / ρ``, smooth in ρ², and takes the same table path; with
+tangential or affine terms, or even terms in θ (``radial_poly``, most OCamCalib
+polynomials), the Equation 1 inverse θ(ρ²) is tabulated the same way and the
+lens's projection is applied per pixel.
 """
 
 from __future__ import annotations
@@ -176,7 +178,8 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
     # Sources that show something (luma px; NaN fails every comparison).
     x_lo, x_hi, y_lo, y_hi = source_bounds(cam)
 
-    if tf.lam.is_constant and (tf.lens is None or tf.lens.is_radial):
+    if tf.lam.is_constant and (tf.lens is None or (tf.lens.is_radial
+                                                   and tf.lens.model.odd_in_theta)):
         k = tf.zoom / tf.R
         dx, dy = lat.dx, lat.dy
         sx = (k * dx / cam.fx) ** 2
@@ -196,8 +199,9 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
         # NaN (beyond the table: rays at or past 90°) fails every comparison.
         bad = ~((map_x >= x_lo) & (map_x <= x_hi) & (map_y >= y_lo) & (map_y <= y_hi))
     elif tf.lam.is_constant and tf.lens is not None:
-        # Lens with tangential terms: Equation 1 is still radial, so θ(ρ²) comes from a
-        # 1-D table; the lens's forward projection (closed form) is applied per pixel.
+        # Lens with tangential or affine terms, or whose rd(θ) has even terms (not smooth
+        # in ρ²): Equation 1 is still radial, so θ(ρ²) comes from a 1-D table; the lens's
+        # forward projection is applied per pixel.
         lens = tf.lens
         k = tf.zoom / tf.R
         ex = lat.dx / cam.fx

@@ -168,6 +168,15 @@ class LensModel(ABC):
         """True when the pixel radius depends on θ alone (then only the profile is used)."""
         return True
 
+    @property
+    def odd_in_theta(self) -> bool:
+        """True when ``rd(θ)`` is an odd function of θ (θ times a series in θ²).
+
+        Then a radial composite map is smooth in ρ² and the grid builder tabulates it
+        in ρ²; a model with even terms (``rd ≈ θ + k2 θ²``) is mapped per pixel instead.
+        """
+        return True
+
     @abstractmethod
     def radial(self, theta: ArrayLike) -> F64:
         """Normalised distorted radius ``rd(θ)`` of the radial part (no validity check).
@@ -262,7 +271,7 @@ _M = TypeVar("_M", bound=LensModel)
 
 
 def newton_increasing(fun: Callable[[F64], F64], slope: Callable[[F64], F64], target: F64,
-                      hi_limit: float) -> F64:
+                      hi_limit: float, start: F64 | None = None) -> F64:
     """Solve ``fun(x) = target`` for an increasing ``fun`` on ``[0, hi_limit]``.
 
     Bracketed (safeguarded) Newton: a step that leaves the current bracket is
@@ -278,6 +287,8 @@ def newton_increasing(fun: Callable[[F64], F64], slope: Callable[[F64], F64], ta
         Values within ``[fun(0), fun(hi_limit)]``.
     hi_limit : float
         The end of the bracket.
+    start : numpy.ndarray of float64, optional
+        A better first guess than ``target`` (same shape; clamped into the bracket).
 
     Returns
     -------
@@ -287,7 +298,7 @@ def newton_increasing(fun: Callable[[F64], F64], slope: Callable[[F64], F64], ta
     rd = target
     lo = np.zeros_like(rd)
     hi = np.full_like(rd, hi_limit)
-    th = np.clip(rd, lo, hi)
+    th = np.clip(rd if start is None else start, lo, hi)
     active = np.ones(rd.shape, dtype=bool)
     for _ in range(MAX_ITER):
         idx = np.flatnonzero(active)

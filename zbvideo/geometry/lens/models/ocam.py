@@ -64,6 +64,9 @@ class OCam(LensModel):
                                     f"e={e} are singular or mirror the picture (c - d e <= 0)")
         super().__init__(vals, where)
         self.rd_limit = self._rho_lim
+        # θ(ρ̂) sampled densely: the first guess of the projection's Newton iteration.
+        self._rho_tab = np.linspace(0.0, self._rho_lim, 4097)
+        self._theta_tab = self.theta_of(self._rho_tab)
 
     @property
     def f0(self) -> float:
@@ -79,6 +82,11 @@ class OCam(LensModel):
     def is_radial(self) -> bool:
         c, d, e = self.params[:3]
         return c == 1.0 and d == 0.0 and e == 0.0
+
+    @property
+    def odd_in_theta(self) -> bool:
+        # θ(r) = atan2(r, -pol(r)) is odd in r when pol is even (a1, a3, ... all zero).
+        return not any(self.pol[1::2])
 
     # -- θ of a normalised radius (closed form) ----------------------------------------------
     def _z(self, rho: F64) -> tuple[F64, F64]:
@@ -112,8 +120,10 @@ class OCam(LensModel):
         th = np.asarray(theta, dtype=np.float64)
         lim = self.theta_limit
         ok = (th >= 0.0) & (th <= lim)
-        rho = newton_increasing(self.theta_of, self._theta_slope,
-                                np.where(ok, th, 0.0), self._rho_lim)
+        t = np.where(ok, th, 0.0)
+        start = np.interp(t, self._theta_tab, self._rho_tab) if hasattr(self, "_rho_tab") \
+            else None  # (no table while the constructor finds the limit)
+        rho = newton_increasing(self.theta_of, self._theta_slope, t, self._rho_lim, start)
         return np.where(ok, rho, np.nan)
 
     def radial_slope(self, theta: ArrayLike) -> F64:

@@ -42,6 +42,10 @@ class RadialPolynomial(LensModel):
                                 f"must be > 0, got {vals[0]}")
         super().__init__(vals, where)
 
+    @property
+    def odd_in_theta(self) -> bool:
+        return not any(self.params[1::2])  # k2, k4, ... all zero
+
     def _find_theta_limit(self) -> float:
         return fold_limit(self.radial_slope, self.max_theta)
 
