@@ -20,6 +20,9 @@ from zbvideo.io.calibration import load_calibration
 
 FIX = Path(__file__).parent / "fixtures" / "lenses"
 
+# cam0: EuRoC-like pinhole-radtan values; cam1: the double-sphere camera of a Kalibr
+# camchain example quoted in public documentation of Kalibr's result conventions
+# (1440x1080 fisheye; numbers only, used to exercise the reader).
 TWO_CAMERAS = """\
 cam0:
   cam_overlaps: [1]
