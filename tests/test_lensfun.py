@@ -59,8 +59,8 @@ def test_ptlens_reference_value() -> None:
     m = _model("rectilinear", "ptlens", (a, b, c), f)
     assert float(m.radial(th)) == pytest.approx(want, rel=1e-14)
     assert m.axis_slope == pytest.approx(d)
-    assert not m.odd_profile  # the ru² and ru⁴ terms
-    assert _model("rectilinear", "ptlens", (0.0, -0.07, 0.0)).odd_profile
+    assert not m.odd_in_theta  # the ru² and ru⁴ terms
+    assert _model("rectilinear", "ptlens", (0.0, -0.07, 0.0)).odd_in_theta
 
 
 def test_thoby_and_orthographic_limits() -> None:

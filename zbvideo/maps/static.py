@@ -12,13 +12,14 @@ A per-direction λ is solved exactly per pixel. A radial profile in place of
 Equation 1 (:attr:`ViewTransform.profile`, the optimal minimax map) takes the
 same table path with its own inverse.
 
-With a radially symmetric real lens (Kannala–Brandt fisheye, radial-only
-radtan, the ideal fisheyes) the composite map (Equation 1 inverse, then the
-lens) is still radial, ``M(ρ²) = k · rd(θ(ρ)) / ρ``, and takes the same table
-path; with tangential terms the Equation 1 inverse θ(ρ²) is tabulated the same
-way and the lens's closed-form projection is applied per pixel, as it is for a
-radial lens whose ``rd(θ)`` is not odd in θ (``odd_profile = False``, e.g. lensfun's
-ptlens polynomial: ``rd/ρ`` is then not smooth in ρ² and its table would not converge).
+With a radially symmetric real lens whose ``rd(θ)`` is odd in θ (Kannala–Brandt
+fisheye, radial-only radtan, the ideal fisheyes, double sphere, EUCM) the
+composite map (Equation 1 inverse, then the lens) is still radial,
+``M(ρ²) = k · rd(θ(ρ)) / ρ``, smooth in ρ², and takes the same table path; with
+tangential or affine terms, or even terms in θ (``radial_poly``, most OCamCalib
+polynomials, lensfun's ptlens: :attr:`LensModel.odd_in_theta` is False), the
+Equation 1 inverse θ(ρ²) is tabulated the same way and the lens's projection is
+applied per pixel.
 """
 
 from __future__ import annotations
@@ -72,8 +73,11 @@ def radial_function(tf: ViewTransform) -> Callable[[NDArray[np.float64]], NDArra
             with np.errstate(invalid="ignore", divide="ignore"):
                 return np.where(rho > 0, k * r / rho, k / drho0)
     else:
-        # Every model has d rd/dθ = 1 on the axis, so M(0) = k / (dρ/dθ)(0).
+        # M(0) = k · (d rd/dθ)(0) / (dρ/dθ)(0); the slope is 1 for most models (then k is
+        # used as is), 1/(1+ξ) for the double sphere.
         drho0 = float(tf.drho_dtheta0(lam))
+        slope0 = float(lens._radial_slope(np.zeros(())))
+        k0 = k if slope0 == 1.0 else k * slope0
         th_max = tf.theta_max
 
         def M(s: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -82,7 +86,7 @@ def radial_function(tf: ViewTransform) -> Callable[[NDArray[np.float64]], NDArra
             ok = theta <= lens.theta_limit
             rd = np.where(ok, lens.radial(np.where(ok, theta, 0.0)), np.nan)
             with np.errstate(invalid="ignore", divide="ignore"):
-                return np.where(rho > 0, k * rd / rho, k / drho0)
+                return np.where(rho > 0, k * rd / rho, k0 / drho0)
 
     return M
 
@@ -175,10 +179,8 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
     # Sources that show something (luma px; NaN fails every comparison).
     x_lo, x_hi, y_lo, y_hi = source_bounds(cam)
 
-    # The table in ρ² needs rd(θ) odd in θ (then rd/ρ is smooth in ρ²); a model with even
-    # powers (lensfun's ptlens) says so with ``odd_profile = False`` and takes the θ table.
-    if tf.lam.is_constant and (tf.lens is None or (
-            tf.lens.is_radial and getattr(tf.lens.model, "odd_profile", True))):
+    if tf.lam.is_constant and (tf.lens is None or (tf.lens.is_radial
+                                                   and tf.lens.model.odd_in_theta)):
         k = tf.zoom / tf.R
         dx, dy = lat.dx, lat.dy
         sx = (k * dx / cam.fx) ** 2
@@ -198,8 +200,9 @@ def build_grid(tf: ViewTransform, layout: PlaneLayout = FULL) -> RemapGrid:
         # NaN (beyond the table: rays at or past 90°) fails every comparison.
         bad = ~((map_x >= x_lo) & (map_x <= x_hi) & (map_y >= y_lo) & (map_y <= y_hi))
     elif tf.lam.is_constant and tf.lens is not None:
-        # Lens with tangential terms: Equation 1 is still radial, so θ(ρ²) comes from a
-        # 1-D table; the lens's forward projection (closed form) is applied per pixel.
+        # Lens with tangential or affine terms, or whose rd(θ) has even terms (not smooth
+        # in ρ²): Equation 1 is still radial, so θ(ρ²) comes from a 1-D table; the lens's
+        # forward projection is applied per pixel.
         lens = tf.lens
         k = tf.zoom / tf.R
         ex = lat.dx / cam.fx

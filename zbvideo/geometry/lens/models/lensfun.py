@@ -142,7 +142,7 @@ class LensfunModel(LensModel):
         super().__init__(vals, where)
 
     @property
-    def odd_profile(self) -> bool:
+    def odd_in_theta(self) -> bool:
         """True when ``rd(θ)`` is odd in θ (no ``ptlens`` terms ``a``, ``c``): the grid
         builder may then tabulate the whole map in ρ² (:mod:`zbvideo.maps.static`)."""
         return not (int(self.params[2]) == 3 and (self.params[3] != 0.0 or self.params[5] != 0.0))
