@@ -68,7 +68,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("io",),
     ("color",),
     ("settings", "presets", "analysis"),
-    ("jobspec", "stills", "pipeline", "preview", "bench"),
+    ("jobspec", "stills", "pipeline", "preview", "bench", "plan"),
     ("demo",),
     ("batch",),
     ("cli",),

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from zbvideo.errors import InvalidArgumentError
 
-__all__ = ["Render", "Scene", "Sphere", "Wall", "default_scene"]
+__all__ = ["Plank", "Render", "Scene", "Sphere", "Wall", "default_scene"]
 
 F64 = NDArray[np.float64]
 
@@ -196,6 +196,50 @@ class Wall:
 
 
 @dataclass(frozen=True)
+class Plank:
+    """A horizontal plane ``y = height`` (a floor below the camera, a ceiling above it)
+    with straight stripes across the view: lines of constant ``z``.
+
+    A rectilinear picture draws each stripe as a horizontal straight line at
+    ``v = cy - f · height / z`` reaching across the whole frame, the kind of long
+    line that crosses the top or bottom margin of a wide shot.
+
+    Parameters
+    ----------
+    height : float
+        ``y`` of the plane (non-zero): negative for a floor, positive for a ceiling.
+    lines : tuple of float
+        ``z`` of each stripe's centre line (> 0).
+    line_width : float
+        Width of the stripes along z, world units (> 0).
+    colour, line_colour : tuple of float
+        RGB in [0, 1] of the plane and its stripes.
+    """
+
+    height: float
+    lines: tuple[float, ...] = (1.5, 2.0, 3.0)
+    line_width: float = 0.04
+    colour: tuple[float, float, float] = (0.80, 0.78, 0.72)
+    line_colour: tuple[float, float, float] = (0.08, 0.08, 0.10)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lines", tuple(float(z) for z in self.lines))
+        if not (math.isfinite(self.height) and self.height != 0 and self.line_width > 0
+                and all(z > 0 for z in self.lines)):
+            raise InvalidArgumentError("plank needs a non-zero height, line_width > 0 and "
+                                       "stripes at z > 0")
+
+    def shade(self, z: F64) -> F64:
+        """Colour of plane points at depths ``z`` (any shape), shape ``z.shape + (3,)``."""
+        out = np.empty((*z.shape, 3))
+        out[...] = self.colour
+        half = self.line_width / 2.0
+        for zl in self.lines:
+            out[np.abs(z - zl) <= half] = self.line_colour
+        return out
+
+
+@dataclass(frozen=True)
 class Render:
     """A rendered picture.
 
@@ -226,15 +270,19 @@ class Scene:
     shaded : bool
         Lambert-shade the spheres (light from the upper left, behind the
         camera) instead of flat colours.
+    planks : sequence of Plank
+        Floors and ceilings with straight stripes (nearest hit wins, as for spheres).
     """
 
     spheres: tuple[Sphere, ...] = ()
     wall: Wall | None = field(default_factory=Wall)
     sky: tuple[float, float, float] = (0.55, 0.70, 0.90)
     shaded: bool = False
+    planks: tuple[Plank, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "spheres", tuple(self.spheres))
+        object.__setattr__(self, "planks", tuple(self.planks))
 
     def render(
         self,
@@ -325,12 +373,29 @@ class Scene:
             hit[near] = n
         out = np.empty((*dx.shape, 3))
         out[...] = self.sky
+        tw = np.full(dx.shape, np.inf)
         if self.wall is not None:
             with np.errstate(divide="ignore", invalid="ignore"):
                 tw = np.where(dz > 1e-12, self.wall.z / dz, np.inf)
-            on = np.isfinite(tw) & (hit < 0)
+        # Planks: the nearest plane hit in front of the wall and of every sphere.
+        plank_t = np.full(dx.shape, np.inf)
+        plank_id = np.full(dx.shape, -1, dtype=np.int16)
+        for n, pl in enumerate(self.planks):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tp = np.where(dy * pl.height > 1e-12, pl.height / dy, np.inf)
+            near = (tp < plank_t) & (tp < tw) & (tp < best)
+            plank_t = np.where(near, tp, plank_t)
+            plank_id[near] = n
+        if self.planks:
+            hit[plank_id >= 0] = -1  # the plank hides the sphere behind it
+        if self.wall is not None:
+            on = np.isfinite(tw) & (hit < 0) & (plank_id < 0)
             if np.any(on):
                 out[on] = self.wall.shade(dx[on] * tw[on], dy[on] * tw[on])
+        for n, pl in enumerate(self.planks):
+            m = plank_id == n
+            if np.any(m):
+                out[m] = pl.shade(dz[m] * plank_t[m])
         for n, s in enumerate(self.spheres):
             m = hit == n
             if not np.any(m):

@@ -1,0 +1,331 @@
+"""Scoring a λ field against what a picture holds, and choosing the best one.
+
+The cost of a field λ(φ) (a :class:`~zbvideo.geometry.projection.LambdaField`)
+is measured with the correction's own map, Equation 1 with the per-direction
+λ, ``T(x, y) = ρ(r; λ(φ)) (x, y)/r`` (:func:`~zbvideo.geometry.distortion.plane_map`):
+
+- a straight segment of the rectilinear plane is mapped point by point (each
+  point with the λ of its own direction, so a segment that crosses directions
+  of different λ gets the S-shaped kink the correction really gives it) and
+  its error is the largest distance of the mapped points from the chord of the
+  mapped end points, over the same distance at λ = 0 (the stereographic map,
+  which bends lines most): 0 straight, 1 as bent as λ = 0;
+- a compact object's error is its direct-view stretch at its centre, the
+  aspect ``sqrt(1 + D)`` of a small circle there (D from the full map's
+  Jacobian, which includes the shear a varying λ adds), as ``(aspect - 1)``
+  over the same at λ = 1 (perspective): 0 undistorted, 1 as stretched as
+  perspective leaves it.
+
+The plan minimises ``μ · (mean line error) + (1 - μ) · (mean object error)``
+(means weighted by segment length and object kind), plus a small pull towards
+the default λ where nothing holds λ. λ is keyed every 30°; the keys are chosen
+by coordinate descent from the best constant λ, then keys that the others
+reproduce are dropped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from zbvideo.geometry.projection import LambdaField, drho_dr, rho_of_r
+
+__all__ = ["KEY_STEP_DEG", "Choice", "Problem"]
+
+F64 = NDArray[np.float64]
+
+#: Spacing of the candidate key directions, degrees.
+KEY_STEP_DEG = 15.0
+#: Points sampled along each segment.
+_POINTS = 24
+#: Weight of the pull towards the default λ (per key, squared difference).
+_PULL = 0.01
+#: A per-direction field must beat the best constant one by this fraction to be kept.
+_PER_DIRECTION_GAIN = 0.1
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The λ chosen for one set of evidence.
+
+    Attributes
+    ----------
+    field : LambdaField
+        The chosen field (constant when the evidence does not vary with direction).
+    cost : float
+        Its cost (see the module docstring).
+    constant_cost : float
+        The cost of the best constant λ.
+    constant : float
+        That best constant λ.
+    """
+
+    field: LambdaField
+    cost: float
+    constant_cost: float
+    constant: float
+
+
+def _deviation(q: F64) -> F64:
+    """Largest distance from the chord of polylines ``q`` (shape (n, m, 2)); shape (n,)."""
+    a, b = q[:, :1, :], q[:, -1:, :]
+    d = b - a
+    n = np.hypot(d[..., 0], d[..., 1])
+    cross = (q[..., 0] - a[..., 0]) * d[..., 1] - (q[..., 1] - a[..., 1]) * d[..., 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dev = np.abs(cross).max(axis=1) / n[:, 0]
+    return np.nan_to_num(dev)
+
+
+def _pchip(field: LambdaField) -> tuple[F64, F64] | None:
+    """Knots of the field's periodic PCHIP (three turns, degrees), None if constant."""
+    if field.is_constant:
+        return None
+    a = np.asarray(field.angles_deg)
+    v = np.asarray(field.values)
+    return np.concatenate([a - 360.0, a, a + 360.0]), np.concatenate([v, v, v])
+
+
+def _slopes(x: F64, y: F64) -> F64:
+    """PCHIP slopes at interior knots (SciPy's weighted harmonic mean; ends unused)."""
+    h = np.diff(x)
+    delta = np.diff(y) / h
+    d = np.zeros_like(y)
+    h0, h1, d0, d1 = h[:-1], h[1:], delta[:-1], delta[1:]
+    w1, w2 = 2.0 * h1 + h0, h1 + 2.0 * h0
+    same = (d0 * d1) > 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d[1:-1] = np.where(same, (w1 + w2) / (w1 / d0 + w2 / d1), 0.0)
+    return d
+
+
+def _field_values(field: LambdaField, deg: F64, derivative: bool = False
+                  ) -> tuple[F64, F64]:
+    """λ(φ) at ``deg`` (degrees in [0, 360)) and, if asked, dλ/dφ per radian.
+
+    The interpolant of :meth:`LambdaField.__call__` (PCHIP on the keys over three
+    turns), evaluated here in numpy for many points at once.
+    """
+    knots = _pchip(field)
+    if knots is None:
+        return np.full(deg.shape, field.values[0]), np.zeros(deg.shape)
+    x, y = knots
+    d = _slopes(x, y)
+    i = np.clip(np.searchsorted(x, deg, side="right") - 1, 0, x.size - 2)
+    h = x[i + 1] - x[i]
+    s = (deg - x[i]) / h
+    y0, y1, m0, m1 = y[i], y[i + 1], d[i] * h, d[i + 1] * h
+    s2, s3 = s * s, s * s * s
+    lam = ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * m0
+           + (-2 * s3 + 3 * s2) * y1 + (s3 - s2) * m1)
+    lam = np.clip(lam, min(field.values), max(field.values))
+    if not derivative:
+        return lam, np.zeros(deg.shape)
+    dl = ((6 * s2 - 6 * s) * y0 + (3 * s2 - 4 * s + 1) * m0
+          + (-6 * s2 + 6 * s) * y1 + (3 * s2 - 2 * s) * m1) / h
+    return lam, dl * (180.0 / math.pi)
+
+
+class Problem:
+    """The evidence of one shot, ready to score fields.
+
+    Parameters
+    ----------
+    R : float
+        Corner radius ``tan Θ`` of the rectilinear picture (focal units).
+    segments : numpy.ndarray, shape (n, 2, 2)
+        Segment end points on the plane (focal units, y down).
+    segment_weights : numpy.ndarray, shape (n,)
+        Weights (e.g. lengths).
+    objects : numpy.ndarray, shape (k, 3)
+        Object centres on the plane and radii (focal units); each is scored at its
+        centre and four points half its radius away (its worst aspect).
+    object_weights : numpy.ndarray, shape (k,)
+    mu : float
+        Trade-off in [0, 1]: 1 keeps lines only, 0 shapes only.
+    default_lambda : float
+        λ pulled towards where nothing decides.
+    """
+
+    def __init__(self, R: float, segments: F64, segment_weights: F64, objects: F64,
+                 object_weights: F64, mu: float, default_lambda: float) -> None:
+        self.R = float(R)
+        self.mu = float(mu)
+        self.default = float(default_lambda)
+        s = np.linspace(0.0, 1.0, _POINTS)[None, :, None]
+        seg = np.asarray(segments, np.float64).reshape(-1, 2, 2)
+        obj = np.asarray(objects, np.float64).reshape(-1, 3)
+        self._set(seg[:, :1, :] * (1.0 - s) + seg[:, 1:, :] * s, obj)
+        # Normalisers: lines at λ = 0, objects at λ = 1; items no λ changes are left out.
+        dev0 = self.line_deviation(LambdaField.constant(0.0))
+        asp1 = self.object_aspect(LambdaField.constant(1.0)) - 1.0
+        keep_s, keep_o = dev0 > 1e-4, asp1 > 1e-3
+        self._set(self._pts[keep_s], self._objs[keep_o])
+        self._dev0 = dev0[keep_s]
+        self._asp1 = asp1[keep_o]
+        self._ws = np.asarray(segment_weights, np.float64).reshape(-1)[keep_s]
+        self._wo = np.asarray(object_weights, np.float64).reshape(-1)[keep_o]
+
+    def _set(self, pts: F64, objs: F64) -> None:
+        """Precompute what no λ changes: radii, directions, the two radial maps' parts."""
+        self._objs = objs
+        ring = np.array([[0.0, 0.0], [0.5, 0.0], [-0.5, 0.0], [0.0, 0.5], [0.0, -0.5]])
+        obj = (objs[:, None, :2] + ring[None] * objs[:, None, 2:3]).reshape(-1, 2)
+        self._pts, self._obj = pts, obj
+        R = self.R
+        r = np.hypot(pts[..., 0], pts[..., 1])
+        self._deg = np.mod(np.degrees(np.arctan2(-pts[..., 1], pts[..., 0])), 360.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # ρ/r of the stereographic part (λ = 0) and of perspective (λ = 1).
+            st = np.where(r > 0, rho_of_r(r, 0.0, R) / r, drho_dr(0.0, 0.0, R))
+        self._g0, self._g1 = st, 1.0 / R
+        ro = np.hypot(obj[:, 0], obj[:, 1])
+        self._ro = ro
+        self._odeg = np.mod(np.degrees(np.arctan2(-obj[:, 1], obj[:, 0])), 360.0)
+
+    # -- measures ----------------------------------------------------------------------------
+    @property
+    def has_evidence(self) -> bool:
+        """True when some segment or object depends on λ."""
+        return bool(self._pts.shape[0] or self._objs.shape[0])
+
+    def line_deviation(self, field: LambdaField) -> F64:
+        """Each segment's largest deviation from its mapped chord (ρ units, 1 = corner).
+
+        Every point is mapped with the λ of its own direction:
+        ``T(x, y) = ρ(r; λ(φ))/r · (x, y)``.
+        """
+        if self._pts.shape[0] == 0:
+            return np.zeros(0)
+        lam, _ = _field_values(field, self._deg)
+        g = lam * self._g1 + (1.0 - lam) * self._g0
+        return _deviation(self._pts * g[..., None])
+
+    def object_aspect(self, field: LambdaField) -> F64:
+        """Each object's aspect ``sqrt(1 + D)`` at its centre under the full map.
+
+        D is the direct-view error of the map on the viewing sphere. In polar
+        coordinates ``T = ρ(r, φ) e_r`` with ``ρ(r, φ) = ρ(r; λ(φ))``; a unit step
+        along the sphere's meridian (dθ) and along its parallel (``sin θ dφ``)
+        give the Jacobian ``[[ρ_r (1 + r²), ρ_φ / sin θ], [0, ρ / sin θ]]``, with
+        ``ρ_φ = λ'(φ) (ρ_persp - ρ_stereo)`` (the shear a varying λ adds).
+        """
+        if self._objs.shape[0] == 0:
+            return np.zeros(0)
+        r, R = self._ro, self.R
+        lam, dlam = _field_values(field, self._odeg, derivative=True)
+        rho = rho_of_r(r, lam, R)
+        a = drho_dr(r, lam, R) * (1.0 + r * r)
+        sin_t = r / np.sqrt(1.0 + r * r)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            b = np.where(r > 0, dlam * (r / R - rho_of_r(r, 0.0, R)) / sin_t, 0.0)
+            c = np.where(r > 0, rho / sin_t, a)
+        # Singular values of [[a, b], [0, c]]: s² = (t ± sqrt(t² - 4 det²)) / 2.
+        t = a * a + b * b + c * c
+        det = a * c
+        disc = np.sqrt(np.maximum(t * t - 4.0 * det * det, 0.0))
+        smax2, smin2 = (t + disc) / 2.0, (t - disc) / 2.0
+        d = np.where(smin2 > 0, smax2 / np.maximum(smin2, 1e-300) - 1.0, np.inf)
+        return np.sqrt(1.0 + np.maximum(d, 0.0)).reshape(-1, 5).max(axis=1)
+
+    def errors(self, field: LambdaField) -> tuple[float, float]:
+        """Weighted mean line error and object error (each 0 when there is none).
+
+        """
+        le = oe = 0.0
+        if self._pts.shape[0]:
+            le = float(np.average(self.line_deviation(field) / self._dev0, weights=self._ws))
+        if self._objs.shape[0]:
+            rel = np.maximum(self.object_aspect(field) - 1.0, 0.0) / self._asp1
+            oe = float(np.average(rel, weights=self._wo))
+        return le, oe
+
+    def cost(self, field: LambdaField) -> float:
+        """μ · line error + (1 - μ) · object error + the pull towards the default λ."""
+        le, oe = self.errors(field)
+        pull = _PULL * float(np.mean((np.asarray(field.values) - self.default) ** 2))
+        return self.mu * le + (1.0 - self.mu) * oe + pull
+
+    # -- choice ------------------------------------------------------------------------------
+    def solve(self) -> Choice:
+        """The field of least cost (constant where a per-direction one gains little)."""
+        if not self.has_evidence:
+            f = LambdaField.constant(self.default)
+            c = self.cost(f)
+            return Choice(f, c, c, self.default)
+        grid = np.round(np.linspace(0.0, 1.0, 21), 2)
+        costs = [self.cost(LambdaField.constant(float(v))) for v in grid]
+        best_c = float(grid[int(np.argmin(costs))])
+        const_cost = float(min(costs))
+        angles = tuple(np.arange(0.0, 360.0, KEY_STEP_DEG))
+        best_vals, cur = np.full(len(angles), best_c), const_cost
+        for start in (self._evidence_start(np.asarray(angles), best_c),
+                      np.full(len(angles), best_c)):
+            vals, c = self._descend(angles, start)
+            if c < cur:
+                best_vals, cur = vals, c
+        vals = best_vals
+        if cur > const_cost * (1.0 - _PER_DIRECTION_GAIN) or np.ptp(vals) < 0.1:
+            f = LambdaField.constant(best_c)
+            return Choice(f, const_cost, const_cost, best_c)
+        field, cur = self._prune(angles, vals, cur)
+        return Choice(field, cur, const_cost, best_c)
+
+    def _evidence_start(self, angles: F64, fallback: float) -> F64:
+        """A first guess per key: 0 where objects sit, 1 where only lines pass."""
+        def near(deg: F64, a: float, width: float) -> bool:
+            return bool(np.any(np.abs((deg - a + 180.0) % 360.0 - 180.0) < width))
+
+        out = np.full(angles.shape, fallback)
+        for i, a in enumerate(angles):
+            if self._objs.shape[0] and near(self._odeg, a, 20.0):
+                out[i] = 0.0
+            elif self._pts.shape[0] and near(self._deg.ravel(), a, 15.0):
+                out[i] = 1.0
+        return out
+
+    def _descend(self, angles: tuple[float, ...], vals: F64) -> tuple[F64, float]:
+        """Coordinate descent over one key and two neighbouring keys at a time."""
+        n = len(angles)
+        vals = vals.copy()
+        cur = self.cost(LambdaField(angles, tuple(vals)))
+        for steps in (np.array([0.0, 0.25, 0.5, 0.75, 1.0]), np.array([-0.1, 0.1]),
+                      np.array([-0.05, 0.05])):
+            relative = steps[0] < 0
+            for _ in range(3):
+                changed = False
+                for k in range(n):
+                    for width in (1, 2):
+                        idx = [(k + j) % n for j in range(width)]
+                        for v in steps:
+                            w = vals.copy()
+                            w[idx] = np.clip(vals[idx] + v, 0, 1) if relative else v
+                            if np.array_equal(w, vals):
+                                continue
+                            c = self.cost(LambdaField(angles, tuple(w)))
+                            if c < cur - 1e-9:
+                                cur, vals, changed = c, w, True
+                if not changed:
+                    break
+        return vals, cur
+
+    def _prune(self, angles: tuple[float, ...], vals: F64, cost: float
+               ) -> tuple[LambdaField, float]:
+        """Drop keys the remaining ones reproduce (cost up by at most 1%)."""
+        keys = dict(zip(angles, (float(v) for v in vals), strict=True))
+        changed = True
+        while changed and len(keys) > 2:
+            changed = False
+            for a in list(keys):
+                rest = {k: v for k, v in keys.items() if k != a}
+                f = LambdaField(tuple(rest), tuple(rest.values()))
+                if abs(float(f(math.radians(a))) - keys[a]) > 0.02:
+                    continue
+                c = self.cost(f)
+                if c <= cost * 1.01 + 1e-9:
+                    keys, cost, changed = rest, min(cost, c), True
+                    break
+        return LambdaField(tuple(keys), tuple(keys.values())), cost
