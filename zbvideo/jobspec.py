@@ -37,7 +37,8 @@ if TYPE_CHECKING:
     from zbvideo.keyframes import Keyframes
 
 __all__ = ["ON_CORRUPT", "OPTIONS", "JobOption", "JobSpec", "VideoOptions",
-           "color_from_settings", "correction_from_settings", "job_from_settings"]
+           "color_from_settings", "correction_from_settings", "job_from_settings",
+           "plan_auto_lambda"]
 
 #: Values of ``on_corrupt`` (``--on-corrupt``).
 ON_CORRUPT = ("abort", "skip")
@@ -268,6 +269,8 @@ def correction_from_settings(s: Mapping[str, Any]) -> Correction:
     )
     if "lambda_at" in s:
         lam = s["lambda_at"]
+    elif s.get("lambda") == "auto":
+        lam = LambdaField.constant(DEFAULT_LAMBDA)  # planned later (plan_auto_lambda)
     else:
         lam = LambdaField.constant(s.get("lambda", DEFAULT_LAMBDA))
     lens = None
@@ -284,7 +287,7 @@ def correction_from_settings(s: Mapping[str, Any]) -> Correction:
         out_size=parse_size(s["size"]) if s.get("size") else None,
         crop=Crop.parse(s["crop"]) if s.get("crop") else None,
         lens=lens,
-        mu=s.get("mu"),
+        mu=None if s.get("lambda") == "auto" else s.get("mu"),
         profile=s.get("profile", "eq1"),
     )
 
@@ -293,6 +296,28 @@ def color_from_settings(s: Mapping[str, Any]) -> ColorOptions:
     """The :class:`~zbvideo.color.options.ColorOptions` of the colour keys of ``s``."""
     return ColorOptions(**{k: s[k] for k, o in OPTIONS.items()
                            if o.group == "color" and s.get(k) is not None})
+
+
+def plan_auto_lambda(correction: Correction, input: str | Path, mu: float | None = None
+                     ) -> tuple[Correction, Keyframes | None]:
+    """``lambda = "auto"``: plan λ for ``input`` (:func:`zbvideo.plan.plan_clip`).
+
+    Returns
+    -------
+    correction : Correction
+        With the planned field when λ does not change over time (one grid set).
+    keyframes : Keyframes or None
+        The planned keys when it does (video only).
+    """
+    from dataclasses import replace
+
+    from zbvideo.plan import plan_clip
+
+    res = plan_clip(input, correction, mu=mu)
+    static = res.static_field
+    if static is not None:
+        return replace(correction, lam=static), None
+    return correction, res.keyframes
 
 
 def job_from_settings(s: Mapping[str, Any], *, input: str | Path | None = None,
@@ -323,6 +348,9 @@ def job_from_settings(s: Mapping[str, Any], *, input: str | Path | None = None,
         For a bad keyframe or lens file, or inconsistent settings.
     """
     kf = None
+    if s.get("lambda") == "auto" and (s.get("keyframes") or "lambda_at" in s):
+        raise InvalidArgumentError('lambda = "auto" plans λ from the input: drop '
+                                   f"{'lambda_at' if 'lambda_at' in s else 'keyframes'}")
     if s.get("keyframes"):
         if input is not None and Path(input).is_file():
             from zbvideo.io.probe import is_still_image
@@ -336,6 +364,8 @@ def job_from_settings(s: Mapping[str, Any], *, input: str | Path | None = None,
 
         kf = Keyframes.load(s["keyframes"])
     correction = correction_from_settings(s)
+    if s.get("lambda") == "auto" and input is not None:
+        correction, kf = plan_auto_lambda(correction, input, s.get("mu"))
     video = {k: s[k] for k, o in OPTIONS.items() if o.group == "video" and s.get(k) is not None}
     video.update({k: s[k] for k in _ENCODER_FIELDS if s.get(k) is not None})
     options = VideoOptions(null=null, quiet=quiet, overwrite=overwrite, keyframes=kf,

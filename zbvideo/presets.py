@@ -163,6 +163,13 @@ def _lambda(value: object, where: str) -> float:
     return _number(0.0, 1.0, False, False, "a number in [0, 1]")(value, where)
 
 
+def _lambda_or_auto(value: object, where: str) -> float | str:
+    """``lambda``: a number in [0, 1] or ``"auto"`` (planned from the input)."""
+    if isinstance(value, str) and value.strip().lower() == "auto":
+        return "auto"
+    return _number(0.0, 1.0, False, False, 'a number in [0, 1] or "auto"')(value, where)
+
+
 def _lambda_at(value: object, where: str) -> LambdaField:
     if isinstance(value, str):
         try:
@@ -207,7 +214,7 @@ SETTINGS: dict[str, Callable[[object, str], Any]] = {
     "pixel_aspect": _POS,
     "lens": _string,
     "lens_model": _lens_model,
-    "lambda": _lambda,
+    "lambda": _lambda_or_auto,
     "lambda_at": _lambda_at,
     "keyframes": _string,
     "mu": _number(0.0, 1.0, False, False, "a number in [0, 1] (the K/D trade-off)"),

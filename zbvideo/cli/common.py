@@ -31,6 +31,17 @@ def _pair(text: str, what: str) -> tuple[float, float]:
     return a, b
 
 
+def _lambda_arg(text: str) -> float | str:
+    """``--lambda``: a number, or ``auto`` (planned from the input, :mod:`zbvideo.plan`)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 1] or 'auto'"
+                                         ) from None
+
+
 def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> None:
     """Add the camera, λ and framing flags (README: "Geometry").
 
@@ -54,9 +65,10 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
     g.add_argument("--lens-model", choices=model_names(parametric=True),
                    help="distortion model of --lens, overriding the file's")
     t = p.add_argument_group("transformation")
-    t.add_argument("--lambda", dest="lam", type=float, metavar="L",
+    t.add_argument("--lambda", dest="lam", type=_lambda_arg, metavar="L",
                    help=f"λ in [0, 1]: 0 keeps shapes (stereographic), 1 keeps lines "
-                        f"(perspective); default {DEFAULT_LAMBDA}")
+                        f"(perspective), or auto: planned from the input's lines and objects "
+                        f"(zbvideo plan); default {DEFAULT_LAMBDA}")
     t.add_argument("--lambda-at", metavar="DEG:L,...",
                    help='λ per direction, e.g. "0:0.0,90:0.5,180:1.0" (0° right, 90° up)')
     t.add_argument("--mu", type=float, metavar="M",
@@ -111,6 +123,9 @@ def _explicit_settings(args: argparse.Namespace) -> dict[str, Any]:
         elif dest == "lambda_at":
             v = LambdaField.parse(v)
         out[key] = v
+    if out.get("lambda") == "auto" and ("lambda_at" in out or "keyframes" in out):
+        raise InvalidArgumentError("--lambda auto plans λ from the input: drop "
+                                   f"{'--lambda-at' if 'lambda_at' in out else '--keyframes'}")
     if "lambda" in out and "lambda_at" in out:
         raise InvalidArgumentError("--lambda and --lambda-at both set λ: give only one")
     if "keyframes" in out and ("lambda" in out or "lambda_at" in out):

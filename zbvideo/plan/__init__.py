@@ -20,6 +20,7 @@ oscillates; at a cut it switches between two keys one frame apart).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -501,5 +502,5 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
     ev.frame_count = len(times)
     ev.cuts = cuts
     bounds = [0, *cuts, len(times)]
-    shots = [(a, b - 1, times[a], times[b - 1]) for a, b in zip(bounds, bounds[1:], strict=False)]
+    shots = [(a, b - 1, times[a], times[b - 1]) for a, b in itertools.pairwise(bounds)]
     return _finish(ev, plane, shots, times)

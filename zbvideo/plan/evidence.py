@@ -13,7 +13,7 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-__all__ = ["Evidence", "FrameEvidence", "Segment", "SceneObject", "Shot"]
+__all__ = ["Evidence", "FrameEvidence", "SceneObject", "Segment", "Shot"]
 
 
 @dataclass(frozen=True)

@@ -43,6 +43,8 @@ KEY_STEP_DEG = 15.0
 _POINTS = 24
 #: Weight of the pull towards the default λ (per key, squared difference).
 _PULL = 0.01
+#: Weight of the sum of squared differences between neighbouring keys.
+_WIGGLE = 0.005
 #: A per-direction field must beat the best constant one by this fraction to be kept.
 _PER_DIRECTION_GAIN = 0.1
 
@@ -244,10 +246,14 @@ class Problem:
         return le, oe
 
     def cost(self, field: LambdaField) -> float:
-        """μ · line error + (1 - μ) · object error + the pull towards the default λ."""
+        """μ · line error + (1 - μ) · object error, a pull towards the default λ and a
+        small cost of zig-zag keys."""
         le, oe = self.errors(field)
-        pull = _PULL * float(np.mean((np.asarray(field.values) - self.default) ** 2))
-        return self.mu * le + (1.0 - self.mu) * oe + pull
+        v = np.asarray(field.values)
+        pull = _PULL * float(np.mean((v - self.default) ** 2))
+        # Keys that zig-zag cost a little: of two fields as good, the smoother is chosen.
+        wiggle = _WIGGLE * float(np.sum(np.diff(np.concatenate([v, v[:1]])) ** 2))
+        return self.mu * le + (1.0 - self.mu) * oe + pull + wiggle
 
     # -- choice ------------------------------------------------------------------------------
     def solve(self) -> Choice:

@@ -1,0 +1,274 @@
+"""``zbvideo plan`` and ``--lambda auto`` (issue 15) on scenes of known content.
+
+Scenes come from :mod:`zbvideo.synth`: a floor and a ceiling striped with straight lines
+that cross the top and bottom margins of the picture, and spheres at its left and right.
+The errors after correction are measured on the exact geometry of the rendered scene,
+mapped by the correction's own forward map (:meth:`ViewTransform.forward`): a sphere's
+outline (its tangent cone) and each stripe's straight image in the rectilinear picture.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from fractions import Fraction
+from pathlib import Path
+
+import av
+import numpy as np
+import pytest
+
+from zbvideo.geometry.camera import Camera, CameraSpec
+from zbvideo.geometry.distortion import direct_view_error, plane_map
+from zbvideo.geometry.projection import LambdaField
+from zbvideo.geometry.transform import ViewTransform
+from zbvideo.plan import plan_clip, plan_image
+from zbvideo.plan.score import Problem, _field_values
+from zbvideo.settings import Correction
+from zbvideo.synth import Plank, Scene, Sphere
+
+W, H = 960, 540
+
+#: (hfov, sphere directions (azimuth, elevation), ceiling stripes z, floor stripes z)
+LAYOUTS = [
+    (130.0, ((-48.0, 0.0), (50.0, 2.0)), (1.2, 1.6, 2.2), (1.3, 1.8, 2.6)),
+    (120.0, ((-45.0, -3.0), (44.0, 0.0)), (1.1, 1.5, 2.0), (1.2, 1.7)),
+    (140.0, ((-52.0, 2.0), (55.0, -2.0)), (1.3, 1.9, 2.8), (1.4, 2.0, 3.0)),
+]
+
+
+def _scene(layout: tuple) -> Scene:
+    _, dirs, top, bottom = layout
+    cols = ((0.9, 0.15, 0.15), (0.15, 0.3, 0.9))
+    spheres = tuple(Sphere.at_direction(az, el, 3.0, 0.35, cols[i]) for i, (az, el) in
+                    enumerate(dirs))
+    return Scene(spheres, wall=None, planks=(Plank(1.0, top), Plank(-1.0, bottom)))
+
+
+def _outline(sphere: Sphere, cam: Camera, n: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Rectilinear pixels of the sphere's silhouette (its tangent cone), exactly."""
+    c = np.asarray(sphere.centre)
+    d = np.linalg.norm(c)
+    axis = c / d
+    alpha = math.asin(sphere.radius / d)
+    e1 = np.cross(axis, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    t = np.linspace(0, 2 * math.pi, n, endpoint=False)[:, None]
+    rays = math.cos(alpha) * axis + math.sin(alpha) * (np.cos(t) * e1 + np.sin(t) * e2)
+    return cam.cx + cam.fx * rays[:, 0] / rays[:, 2], cam.cy - cam.fy * rays[:, 1] / rays[:, 2]
+
+
+def _aspect(x: np.ndarray, y: np.ndarray) -> float:
+    """Largest over smallest caliper width of a closed outline."""
+    a = np.radians(np.arange(0.0, 180.0, 0.25))[:, None]
+    proj = x[None] * np.cos(a) + y[None] * np.sin(a)
+    w = proj.max(axis=1) - proj.min(axis=1)
+    return float(w.max() / w.min())
+
+
+def _stripes(layout: tuple, cam: Camera) -> list[tuple[np.ndarray, np.ndarray]]:
+    _, _, top, bottom = layout
+    u = np.linspace(0.0, W - 1.0, 400)
+    out = []
+    for h, zs in ((1.0, top), (-1.0, bottom)):
+        for z in zs:
+            v = cam.cy - cam.fy * h / z
+            if 0 <= v <= H - 1:
+                out.append((u, np.full_like(u, v)))
+    return out
+
+
+def _errors(layout: tuple, lam: LambdaField) -> tuple[float, float]:
+    """Worst sphere aspect and largest stripe deviation from its chord (output px)."""
+    cam = Camera.from_hfov(W, H, layout[0])
+    tf = ViewTransform(cam, lam)
+    sc = _scene(layout)
+    aspect = max(_aspect(*tf.forward(*_outline(s, cam))) for s in sc.spheres)
+    dev = 0.0
+    for u, v in _stripes(layout, cam):
+        i, j = tf.forward(u, v)
+        d = np.array([i[-1] - i[0], j[-1] - j[0]])
+        dist = np.abs((i - i[0]) * d[1] - (j - j[0]) * d[0]) / np.hypot(*d)
+        dev = max(dev, float(dist.max()))
+    return aspect, dev
+
+
+def _combined(layout: tuple, lam: LambdaField) -> float:
+    a, d = _errors(layout, lam)
+    a1, _ = _errors(layout, LambdaField.constant(1.0))
+    _, d0 = _errors(layout, LambdaField.constant(0.0))
+    return (a - 1.0) / (a1 - 1.0) + d / d0
+
+
+@pytest.fixture(scope="module")
+def plans() -> list:
+    out = []
+    for lay in LAYOUTS:
+        img = _scene(lay).render(W, H, lay[0], ss=2).image[:, :, ::-1]
+        out.append(plan_image(img, Correction(camera=CameraSpec(hfov=lay[0]))))
+    return out
+
+
+def test_plan_lines_at_top_bottom_objects_left_right(plans: list) -> None:
+    """λ ≥ 0.8 up and down (lines), ≤ 0.2 left and right (spheres); the corrected
+    spheres keep their shape within 3% and the lines bend at most half as much as λ = 0."""
+    for lay, res in zip(LAYOUTS, plans, strict=True):
+        f = res.static_field
+        assert f is not None and not f.is_constant
+        at = {a: float(f(math.radians(a))) for a in (0, 90, 180, 270)}
+        assert at[90] >= 0.8 and at[270] >= 0.8, at
+        assert at[0] <= 0.2 and at[180] <= 0.2, at
+        aspect, dev = _errors(lay, f)
+        _, dev0 = _errors(lay, LambdaField.constant(0.0))
+        assert aspect <= 1.03
+        assert dev <= 0.5 * dev0
+        kinds = [o.kind for fr in res.evidence.frames for o in fr.objects]
+        assert kinds.count("blob") == 2
+        assert len(res.evidence.frames[0].segments) >= 4
+
+
+def test_plan_beats_every_global_lambda(plans: list) -> None:
+    """Combined error ≤ 0.6 for the plan; every constant λ of a sweep scores about 1 or more."""
+    for lay, res in zip(LAYOUTS, plans, strict=True):
+        planned = _combined(lay, res.static_field)
+        assert planned <= 0.6
+        sweep = [_combined(lay, LambdaField.constant(v)) for v in np.linspace(0, 1, 11)]
+        # "About 1": the two normalised errors trade almost linearly under one global λ
+        # (measured minimum over these layouts: 0.90 at λ = 0.5).
+        assert min(sweep) >= 0.85, sweep
+        assert planned <= min(sweep) - 0.3
+
+
+def test_plan_evidence_is_plain_json(plans: list) -> None:
+    doc = plans[0].evidence.to_json()
+    assert json.loads(json.dumps(doc)) == doc
+    seg = doc["frames"][0]["segments"][0]
+    assert len(seg["points"]) == 2 and all(0 <= p[0] <= W for p in seg["points"])
+    obj = doc["frames"][0]["objects"][0]
+    assert {"kind", "centre", "radius", "phi_deg", "plane"} <= set(obj)
+
+
+def test_keyframe_text_round_trips(plans: list, tmp_path: Path) -> None:
+    """The written file is what --keyframes reads, with a reason per key."""
+    from zbvideo.keyframes import Keyframes
+
+    res = plans[0]
+    p = tmp_path / "k.toml"
+    p.write_text(res.toml())
+    kf = Keyframes.load(p)
+    assert "round object" in res.toml() and "long line" in res.toml()
+    f = kf.track().field_at(0)
+    for a in (0.0, 90.0, 200.0):
+        assert f(math.radians(a)) == pytest.approx(res.static_field(math.radians(a)), abs=1e-3)
+
+
+def test_scene_without_evidence_is_constant() -> None:
+    img = np.full((270, 480, 3), 128, np.uint8)
+    res = plan_image(img, Correction(camera=CameraSpec(hfov=120)))
+    assert res.static_field is not None and res.static_field.is_constant
+    assert len(res.keyframes.keys) == 1
+
+
+def test_full_map_measures() -> None:
+    """The fast forms equal the general ones: D by finite differences of the plane map,
+    and the line map of the correction itself."""
+    f = LambdaField((0, 60, 120, 200, 300), (0.0, 1.0, 0.3, 0.8, 0.1))
+    d = np.linspace(0, 359.9, 500)
+    assert np.allclose(_field_values(f, d)[0], f(np.radians(d)), atol=1e-12)
+    obj = np.array([[0.9, -0.3, 0.0], [-1.2, 0.5, 0.0], [0.2, 0.1, 0.0]])
+    P = Problem(2.0, np.zeros((0, 2, 2)), np.zeros(0), obj, np.ones(3), 0.5, 0.0)
+    P._set(P._pts, obj)
+    ref = direct_view_error(plane_map(f, 2.0), obj[:, 0], obj[:, 1])
+    assert np.allclose(P.object_aspect(f) ** 2 - 1.0, ref, rtol=1e-7)
+    # A segment crossing directions of different λ: deviation from the correction's map.
+    cam = Camera.from_hfov(W, H, 130)
+    seg = np.array([[[-1.8, -0.6], [1.8, -0.6]]])
+    P2 = Problem(cam.corner_radius(), seg, np.ones(1), np.zeros((0, 3)), np.zeros(0), 0.5, 0)
+    tf = ViewTransform(cam, f)
+    s = np.linspace(0, 1, 24)
+    x = -1.8 + 3.6 * s
+    i, j = tf.forward(cam.cx + cam.fx * x, cam.cy + cam.fy * np.full_like(x, -0.6))
+    dvec = np.array([i[-1] - i[0], j[-1] - j[0]])
+    dev_px = np.max(np.abs((i - i[0]) * dvec[1] - (j - j[0]) * dvec[0])) / np.hypot(*dvec)
+    scale = cam.fx * cam.corner_radius()  # ρ = 1 is R focal lengths from the centre
+    assert P2.line_deviation(f)[0] * scale == pytest.approx(dev_px, rel=1e-9)
+
+
+# -- video ----------------------------------------------------------------------------------
+def _write(path: Path, frames: list[np.ndarray], fps: int = 10) -> Path:
+    with av.open(str(path), "w") as c:
+        st = c.add_stream("ffv1", rate=fps)
+        st.width, st.height, st.pix_fmt = frames[0].shape[1], frames[0].shape[0], "yuv420p"
+        for img in frames:
+            for pkt in st.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
+                c.mux(pkt)
+        for pkt in st.encode():
+            c.mux(pkt)
+    return path
+
+
+def test_cut_between_two_layouts(tmp_path: Path) -> None:
+    """Keys switch within one frame of the cut; within each shot λ is held."""
+    lay_a = LAYOUTS[0]
+    a = _scene(lay_a).render(480, 270, 130, ss=1).image
+    sb = Scene((Sphere.at_direction(-10, 20, 3, 0.4, (0.9, 0.8, 0.1)),), wall=None,
+               sky=(0.2, 0.25, 0.3))
+    b = sb.render(480, 270, 130, ss=1).image
+    clip = _write(tmp_path / "cut.mkv", [a] * 12 + [b] * 8)
+    res = plan_clip(clip, Correction(camera=CameraSpec(hfov=130)))
+    assert res.evidence.cuts == [12]
+    track = res.keyframes.track()
+    dt = Fraction(1, 10)
+    before = track.values_at(11 * dt)
+    after = track.values_at(12 * dt)
+    assert not np.allclose(before, after)
+    for k in range(11):  # held within shot 1
+        assert np.array_equal(track.values_at(k * dt), track.values_at((k + 1) * dt))
+    for k in range(12, 19):
+        assert np.array_equal(track.values_at(k * dt), track.values_at((k + 1) * dt))
+
+
+def test_correct_lambda_auto_static_grids(tmp_path: Path, run_cli) -> None:
+    """No evidence: one constant λ, so the correction builds one luma and one chroma grid."""
+    img = np.full((128, 192, 3), 100, np.uint8)
+    clip = _write(tmp_path / "flat.mkv", [img] * 4)
+    r = run_cli("correct", str(clip), "-o", str(tmp_path / "out.mkv"), "--hfov", "120",
+                "--lambda", "auto", "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["grids_built"] == 2
+    assert "keyframes" not in summary
+
+
+def test_plan_cli_and_bad_input(tmp_path: Path, run_cli) -> None:
+    img = np.full((64, 96, 3), 90, np.uint8)
+    clip = _write(tmp_path / "c.mkv", [img] * 3)
+    out = tmp_path / "k.toml"
+    r = run_cli("plan", str(clip), "-o", str(out), "--hfov", "120", "--json")
+    assert r.returncode == 0, r.stderr
+    assert out.exists() and json.loads(r.stdout)["static"] is True
+    bad = tmp_path / "bad.mp4"
+    bad.write_bytes(b"not a video at all" * 10)
+    for args in (("plan", str(bad), "-o", str(tmp_path / "x.toml"), "--hfov", "120"),
+                 ("correct", str(clip), "-o", str(tmp_path / "o.mkv"), "--hfov", "120",
+                  "--lambda", "auto", "--lambda-at", "0:0,180:1")):
+        r = run_cli(*args)
+        assert r.returncode == 2
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_face_detector_fires_on_a_real_face() -> None:
+    """The Haar cascades find scikit-image's astronaut (a real photograph) at 160 px."""
+    import cv2
+    from skimage import data
+
+    from zbvideo.plan.detect import faces
+
+    gray = cv2.resize(cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2GRAY), (160, 160),
+                      interpolation=cv2.INTER_AREA)
+    found = faces(gray)
+    assert len(found) == 1
+    x, y, w, h = found[0]
+    assert 40 < x + w / 2 < 90 and 20 < y + h / 2 < 60  # her face, left of centre, upper half
