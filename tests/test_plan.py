@@ -272,3 +272,77 @@ def test_face_detector_fires_on_a_real_face() -> None:
     assert len(found) == 1
     x, y, w, h = found[0]
     assert 40 < x + w / 2 < 90 and 20 < y + h / 2 < 60  # her face, left of centre, upper half
+
+
+def test_grid_cost_equals_field_cost() -> None:
+    """The fixed-key fast path scores exactly what the general field path scores."""
+    rng = np.random.default_rng(3)
+    seg = rng.uniform(-1.5, 1.5, (6, 2, 2))
+    obj = np.column_stack([rng.uniform(-1.2, 1.2, (4, 2)), np.full(4, 0.05)])
+    P = Problem(2.0, seg, np.ones(6), obj, np.ones(4), 0.5, 0.3)
+    from zbvideo.plan.score import KEY_STEP_DEG
+
+    grid = tuple(np.arange(0.0, 360.0, KEY_STEP_DEG))
+    for _ in range(5):
+        vals = np.round(rng.uniform(0, 1, len(grid)), 2)
+        assert P._grid_cost(vals) == pytest.approx(P.cost(LambdaField(grid, tuple(vals))),
+                                                   rel=1e-12)
+
+
+def test_batch_job_and_preset_accept_lambda_auto(tmp_path: Path, run_cli) -> None:
+    """``lambda = "auto"`` in a batch job and in a preset: planned per input, then corrected."""
+    from zbvideo.presets import check_settings
+
+    assert check_settings({"lambda": "auto"}, "job")["lambda"] == "auto"
+    img = _scene(LAYOUTS[0]).render(320, 180, 130, ss=1).image
+    _write(tmp_path / "a.mkv", [img] * 3)
+    (tmp_path / "jobs.toml").write_text(
+        'output_dir = "out"\n[[job]]\ninput = "a.mkv"\nhfov = 130\nlambda = "auto"\n')
+    r = run_cli("batch", "jobs.toml", "--json", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "a.mkv").exists()
+    preset = tmp_path / "p.toml"
+    preset.write_text('schema_version = 1\n[camera]\nhfov = 130\n[correction]\nlambda = "auto"\n')
+    r = run_cli("correct", str(tmp_path / "a.mkv"), "-o", str(tmp_path / "b.mkv"),
+                "--preset", str(preset), "--json")
+    assert r.returncode == 0, r.stderr
+    lam = json.loads(r.stdout)["correction"]["lambda"]
+    assert ":" in lam  # a per-direction field, planned from the scene
+    (tmp_path / "bad.toml").write_text(
+        'output_dir = "out2"\n[[job]]\ninput = "a.mkv"\nhfov = 130\nlambda = "auto"\n'
+        'lambda_at = "0:0,180:1"\n')
+    r = run_cli("batch", "bad.toml", cwd=tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_plan_through_a_lens() -> None:
+    """With a lens the frames are analysed in the rectilinear picture; evidence points are
+    given in the lens's own (source) pixels."""
+    from zbvideo.io.calibration import load_calibration
+
+    cal = load_calibration(Path(__file__).parent / "fixtures" / "lenses"
+                           / "GoPro_HERO9_Black_Wide_16by9.json")
+    lens = cal.lens_for(640, 360)
+    # A lens picture of the layout: render rectilinear, then map it through the lens
+    # (the inverse of the rectilinear remap the plan makes).
+    from zbvideo.plan import _plane
+
+    corr = Correction(lens=cal)
+    plane = _plane(corr, 640, 360, 640, 360)
+    hfov = 2 * math.degrees(math.atan(plane.cam.width / 2 / plane.cam.fx))
+    rect = _scene(LAYOUTS[0]).render(640, 360, min(hfov, 170.0), ss=1).image[:, :, ::-1]
+    u = np.arange(640.0)[None, :].repeat(360, 0)
+    v = np.arange(360.0)[:, None].repeat(640, 1)
+    theta, c, s = lens.unproject(u, v)
+    r = np.tan(theta)
+    import cv2
+
+    mx = (plane.cam.cx + plane.cam.fx * r * c).astype(np.float32)
+    my = (plane.cam.cy + plane.cam.fy * r * s).astype(np.float32)
+    img = cv2.remap(np.ascontiguousarray(rect), mx, my, cv2.INTER_LINEAR)
+    res = plan_image(img, corr)
+    ev = res.evidence.frames[0]
+    assert len(ev.segments) >= 4 and len(ev.objects) >= 1
+    assert all(len(sg.points) == 9 for sg in ev.segments)
+    f = res.static_field
+    assert f is not None and float(f(math.radians(90))) > float(f(0.0))

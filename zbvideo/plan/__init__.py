@@ -48,6 +48,10 @@ DEFAULT_RATE = 2.0
 DEFAULT_WIDTH = 640
 #: Object weights by detector.
 _KIND_WEIGHT = {"face": 2.0, "person": 1.5, "blob": 1.0}
+#: Most segments one shot's choice is scored on (the longest).
+_MAX_SEGMENTS = 96
+#: Most objects scored per shot (the largest).
+_MAX_OBJECTS = 64
 #: Cut thresholds: histogram (Bhattacharyya) distance, mean absolute thumbnail change.
 _CUT_HIST, _CUT_MAD = 0.3, 0.12
 
@@ -72,6 +76,20 @@ class PlanResult:
     evidence: Evidence
     fields: list[LambdaField] = field(default_factory=list)
     comments: list[str] = field(default_factory=list)
+    pictures: dict[int, NDArray[np.uint8]] = field(default_factory=dict, repr=False)
+    plane: Any = field(default=None, repr=False)
+
+    def corrected(self, index: int) -> NDArray[np.uint8]:
+        """The analysed picture of frame ``index`` (a key of :attr:`pictures`) corrected
+        with the λ planned for it (analysis size, rectilinear input)."""
+        from zbvideo.geometry.transform import ViewTransform
+        from zbvideo.maps.static import build_grid
+        from zbvideo.settings import apply_grid
+        from zbvideo.warp import Interp
+
+        shot = next(s for s in self.evidence.shots if s.first_frame <= index <= s.last_frame)
+        tf = ViewTransform(self.plane.cam, self.fields[shot.number - 1])
+        return apply_grid(self.pictures[index], build_grid(tf), Interp.LINEAR)
 
     @property
     def static_field(self) -> LambdaField | None:
@@ -266,9 +284,12 @@ def _span(degs: list[float]) -> str:
 
 def _gather(frames: list[FrameEvidence]) -> tuple[Any, ...]:
     """One shot's evidence as arrays: segments, weights, objects, weights, and the items."""
-    segs = [s for f in frames for s in f.segments]
-    objs = [o for f in frames for o in f.objects]
+    all_segs = [s for f in frames for s in f.segments]
+    all_objs = [o for f in frames for o in f.objects]
+    objs = sorted(all_objs, key=lambda o: -o.radius)[:_MAX_OBJECTS]
     n = max(1, len(frames))
+    # A long shot: its longest segments speak for it (weights are normalised per kind).
+    segs = sorted(all_segs, key=lambda s: -s.length_px)[:_MAX_SEGMENTS]
     seg_arr = np.array([s.plane for s in segs], np.float64).reshape(-1, 2, 2)
     seg_w = np.array([s.length_px for s in segs], np.float64) / n
     obj_arr = np.array([[*o.plane, 0.0] for o in objs], np.float64).reshape(-1, 3)
@@ -276,7 +297,7 @@ def _gather(frames: list[FrameEvidence]) -> tuple[Any, ...]:
     for i, o in enumerate(objs):
         obj_arr[i, 2] = o.radius
     obj_w = np.array([_KIND_WEIGHT[o.kind] for o in objs], np.float64) / n
-    return seg_arr, seg_w, obj_arr, obj_w, segs, objs
+    return seg_arr, seg_w, obj_arr, obj_w, all_segs, all_objs
 
 
 def _reason(segs: list[Segment], objs: list[SceneObject], frames: int) -> str:
@@ -348,14 +369,15 @@ def plan_image(image: NDArray, correction: Correction | None = None, *,
     plane = _plane(correction, w, h, aw, ah)
     m = _mu(prefer, mu)
     default = _default_lambda(m, plane.R)
-    fe = _detect(_prepare(_to_bgr8(image), plane, aw, ah), plane, 0, 0.0)
+    pic = _prepare(_to_bgr8(image), plane, aw, ah)
+    fe = _detect(pic, plane, 0, 0.0)
     fe = dataclasses.replace(fe, shot=1)
     ev = Evidence(source, w, h, [aw, ah], 1, [fe], mu=m, default_lambda=default)
-    return _finish(ev, plane, [(0, 0, Fraction(0), Fraction(0))], [Fraction(0)])
+    return _finish(ev, plane, [(0, 0, Fraction(0), Fraction(0))], [Fraction(0)], {0: pic})
 
 
 def _finish(ev: Evidence, plane: _Plane, shots: list[tuple[int, int, Fraction, Fraction]],
-            times: list[Fraction]) -> PlanResult:
+            times: list[Fraction], pictures: dict[int, NDArray[np.uint8]]) -> PlanResult:
     """Choose each shot's field, merge equal neighbours, write the keys."""
     focal = plane.cam.fx * plane.scale
     fields: list[LambdaField] = []
@@ -393,7 +415,7 @@ def _finish(ev: Evidence, plane: _Plane, shots: list[tuple[int, int, Fraction, F
                        else ()))
     kf = Keyframes(tuple(out), 0.0, ev.source)
     kf._check_directions()
-    return PlanResult(kf, ev, fields, comments)
+    return PlanResult(kf, ev, fields, comments, pictures, plane)
 
 
 def _floor6(t: Fraction) -> Fraction:
@@ -466,6 +488,7 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
         ev = Evidence(str(src), w, h, [aw, ah], 0, mu=m, default_lambda=default)
         times: list[Fraction] = []
         cuts: list[int] = []
+        pictures: dict[int, NDArray[np.uint8]] = {}
         prev: tuple[Any, Any] | None = None
         next_t = Fraction(0)
         step = Fraction(1) / Fraction(rate).limit_denominator(1000)
@@ -479,7 +502,8 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
             pts0 = pts if pts0 is None else pts0
             t = (pts - pts0) * tb if frame.pts is not None else Fraction(i) / (vs.rate or 25)
             times.append(t)
-            thumb = frame.reformat(width=64, height=36, format="gray").to_ndarray()
+            thumb = frame.reformat(width=64, height=36, format="gray",
+                                   interpolation="FAST_BILINEAR").to_ndarray()
             hist = cv2.calcHist([thumb], [0], None, [32], [0, 256])
             cv2.normalize(hist, hist)
             cut = False
@@ -491,8 +515,12 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
             if cut:
                 cuts.append(i)
             if cut or t >= next_t:
-                bgr = frame.reformat(width=aw, height=ah, format="bgr24").to_ndarray()
-                ev.frames.append(_detect(_prepare(bgr, plane, aw, ah), plane, i, float(t)))
+                bgr = frame.reformat(width=aw, height=ah, format="bgr24",
+                                     interpolation="AREA").to_ndarray()
+                pic = _prepare(bgr, plane, aw, ah)
+                ev.frames.append(_detect(pic, plane, i, float(t)))
+                if (cut or i == 0) and len(pictures) < 3:  # a shot's first frame, for reports
+                    pictures[i] = pic
                 next_t = t + step
     finally:
         vs.close()
@@ -503,4 +531,4 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
     ev.cuts = cuts
     bounds = [0, *cuts, len(times)]
     shots = [(a, b - 1, times[a], times[b - 1]) for a, b in itertools.pairwise(bounds)]
-    return _finish(ev, plane, shots, times)
+    return _finish(ev, plane, shots, times, pictures)

@@ -87,33 +87,60 @@ def _nms(boxes: list[tuple[float, float, float, float]], overlap: float = 0.3
     return kept
 
 
-def faces(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
-    """Faces, frontal and in profile (both ways), as ``(x, y, w, h)`` boxes in pixels."""
+#: Widths the face and people detectors run at (pixels; smaller pictures as they are).
+FACE_WIDTH = 320
+PEOPLE_WIDTH = 480
+
+
+def _reduced(gray: NDArray[np.uint8], width: int) -> tuple[NDArray[np.uint8], float]:
+    """``gray`` reduced to ``width`` (if wider) and the factor back to its pixels."""
     import cv2
 
-    eq = cv2.equalizeHist(gray)
-    w = gray.shape[1]
+    if gray.shape[1] <= width:
+        return gray, 1.0
+    h = max(1, round(gray.shape[0] * width / gray.shape[1]))
+    return cv2.resize(gray, (width, h), interpolation=cv2.INTER_AREA), gray.shape[1] / width
+
+
+def faces(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
+    """Faces, frontal and in profile (both ways), as ``(x, y, w, h)`` boxes in pixels.
+
+    The cascades run at :data:`FACE_WIDTH` (faces from 20 px there: 6% of the width).
+    """
+    import cv2
+
+    small, k = _reduced(gray, FACE_WIDTH)
+    eq = cv2.equalizeHist(small)
+    w = small.shape[1]
     boxes: list[tuple[float, float, float, float]] = []
     for name in ("haarcascade_frontalface_default.xml", "haarcascade_profileface.xml"):
         c = _cascade(name)
         for flip in (False, True) if "profile" in name else (False,):
             img = eq[:, ::-1].copy() if flip else eq
-            for (x, y, bw, bh) in c.detectMultiScale(img, 1.1, 5, minSize=(20, 20)):
+            for (x, y, bw, bh) in c.detectMultiScale(img, 1.2, 4, minSize=(20, 20)):
                 x0 = (w - x - bw) if flip else x
-                boxes.append((float(x0), float(y), float(bw), float(bh)))
+                boxes.append((float(x0) * k, float(y) * k, float(bw) * k, float(bh) * k))
     return _nms(boxes)
 
 
-def people(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
-    """Standing people (HOG detector), as ``(x, y, w, h)`` boxes in pixels."""
+@functools.lru_cache(maxsize=1)
+def _hog() -> Any:
     import cv2
 
-    if gray.shape[0] < 128 or gray.shape[1] < 64:
-        return []
     hog = cv2.HOGDescriptor()
     hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
-    rects, weights = hog.detectMultiScale(gray, winStride=(8, 8), padding=(8, 8), scale=1.1)
-    boxes = [(float(x), float(y), float(w), float(h))
+    return hog
+
+
+def people(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
+    """Standing people (HOG detector at :data:`PEOPLE_WIDTH`), as ``(x, y, w, h)`` boxes
+    in pixels (people from 128 px tall there)."""
+    small, k = _reduced(gray, PEOPLE_WIDTH)
+    if small.shape[0] < 128 or small.shape[1] < 64:
+        return []
+    rects, weights = _hog().detectMultiScale(small, winStride=(8, 8), padding=(8, 8),
+                                             scale=1.1)
+    boxes = [(float(x) * k, float(y) * k, float(w) * k, float(h) * k)
              for (x, y, w, h), s in zip(rects, np.ravel(weights), strict=True) if s > 0.5]
     return _nms(boxes)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -54,29 +53,37 @@ def write_report(res: PlanResult, path: str | Path, overwrite: bool = False) -> 
     ts = np.linspace(0.0, t_end, 200)
     phis = np.arange(0.0, 360.0, 2.0)
     img = np.array([track.field_at(float(t))(np.radians(phis)) for t in ts]).T
-    show = ev.frames[:: max(1, math.ceil(len(ev.frames) / 3))][:3]
-    fig = _figure(10.0, 3.0 + 2.6 * len(show))
-    axes = fig.subplots(1 + len(show), 1, squeeze=False)[:, 0]
-    ax = axes[0]
+    show = [f for f in ev.frames if f.index in res.pictures][:3]
+    fig = _figure(12.0, 3.2 + 2.8 * len(show))
+    grid = fig.add_gridspec(1 + len(show), 2)
+    ax = fig.add_subplot(grid[0, :])
     im = ax.imshow(img, aspect="auto", origin="lower", vmin=0, vmax=1, cmap="viridis",
                    extent=(0.0, t_end, 0.0, 360.0))
     for c in ev.cuts:
-        ax.axvline(ev.frames[0].time_s if not ev.frames else _time_of(ev, c), color="w", lw=0.8)
+        ax.axvline(_time_of(ev, c), color="w", lw=0.8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("direction φ (°)")
     ax.set_title(f"λ(φ, t) planned for {Path(ev.source).name}")
     fig.colorbar(im, ax=ax, label="λ")
-    for a, fe in zip(axes[1:], show, strict=False):
-        a.set_xlim(0, ev.width)
-        a.set_ylim(ev.height, 0)
-        a.set_aspect("equal")
-        for s in fe.segments:
-            p = np.asarray(s.points)
-            a.plot(p[:, 0], p[:, 1], color="tab:orange", lw=1.2)
+    for row, fe in enumerate(show, start=1):
+        a = fig.add_subplot(grid[row, 0])
+        after = fig.add_subplot(grid[row, 1])
+        after.imshow(res.corrected(fe.index)[:, :, ::-1])
+        after.set_title("after: corrected with the planned λ", fontsize=9)
+        after.set_axis_off()
+        pic = res.pictures[fe.index]
+        cam = res.plane.cam  # detections drawn on the analysed (rectilinear) picture
+        a.imshow(pic[:, :, ::-1])
+        a.set_axis_off()
+        for sg in fe.segments:
+            p = np.asarray(sg.plane)
+            a.plot(cam.cx + cam.fx * p[:, 0], cam.cy + cam.fy * p[:, 1], color="tab:orange",
+                   lw=1.2)
         for o in fe.objects:
-            a.add_patch(_circle(o.centre, o.radius))
-            a.text(o.centre[0], o.centre[1], o.kind, color="tab:red", fontsize=7)
-        a.set_title(f"frame {fe.index} ({fe.time_s:.2f} s, shot {fe.shot}): "
+            u, v = cam.cx + cam.fx * o.plane[0], cam.cy + cam.fy * o.plane[1]
+            a.add_patch(_circle([u, v], o.radius / res.plane.scale))
+            a.text(u, v, o.kind, color="tab:red", fontsize=7)
+        a.set_title(f"before: frame {fe.index} ({fe.time_s:.2f} s, shot {fe.shot}): "
                     f"{len(fe.segments)} lines, {len(fe.objects)} objects", fontsize=9)
     return _save(fig, path, overwrite)
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -72,13 +73,13 @@ class Choice:
 
 
 def _deviation(q: F64) -> F64:
-    """Largest distance from the chord of polylines ``q`` (shape (n, m, 2)); shape (n,)."""
-    a, b = q[:, :1, :], q[:, -1:, :]
+    """Largest distance from the chord of polylines ``q`` (shape (..., n, m, 2)); (..., n)."""
+    a, b = q[..., :1, :], q[..., -1:, :]
     d = b - a
     n = np.hypot(d[..., 0], d[..., 1])
     cross = (q[..., 0] - a[..., 0]) * d[..., 1] - (q[..., 1] - a[..., 1]) * d[..., 0]
     with np.errstate(invalid="ignore", divide="ignore"):
-        dev = np.abs(cross).max(axis=1) / n[:, 0]
+        dev = np.abs(cross).max(axis=-1) / n[..., 0]
     return np.nan_to_num(dev)
 
 
@@ -92,15 +93,18 @@ def _pchip(field: LambdaField) -> tuple[F64, F64] | None:
 
 
 def _slopes(x: F64, y: F64) -> F64:
-    """PCHIP slopes at interior knots (SciPy's weighted harmonic mean; ends unused)."""
+    """PCHIP slopes at interior knots (SciPy's weighted harmonic mean; ends unused).
+
+    ``y`` may hold several curves along its leading axes (knots along the last).
+    """
     h = np.diff(x)
-    delta = np.diff(y) / h
+    delta = np.diff(y, axis=-1) / h
     d = np.zeros_like(y)
-    h0, h1, d0, d1 = h[:-1], h[1:], delta[:-1], delta[1:]
+    h0, h1, d0, d1 = h[:-1], h[1:], delta[..., :-1], delta[..., 1:]
     w1, w2 = 2.0 * h1 + h0, h1 + 2.0 * h0
     same = (d0 * d1) > 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
-        d[1:-1] = np.where(same, (w1 + w2) / (w1 / d0 + w2 / d1), 0.0)
+        d[..., 1:-1] = np.where(same, (w1 + w2) / (w1 / d0 + w2 / d1), 0.0)
     return d
 
 
@@ -129,6 +133,47 @@ def _field_values(field: LambdaField, deg: F64, derivative: bool = False
     dl = ((6 * s2 - 6 * s) * y0 + (3 * s2 - 4 * s + 1) * m0
           + (-6 * s2 + 6 * s) * y1 + (3 * s2 - 2 * s) * m1) / h
     return lam, dl * (180.0 / math.pi)
+
+
+class _Basis:
+    """The PCHIP of fixed key directions at fixed points: only the key values vary.
+
+    With the knots fixed, each point's segment and Hermite weights are fixed too;
+    a field's λ there is four gathers and products from its values and slopes.
+    """
+
+    def __init__(self, angles: F64, deg: F64) -> None:
+        a = np.asarray(angles, np.float64)
+        self.n = a.size
+        self.x = np.concatenate([a - 360.0, a, a + 360.0])
+        i = np.clip(np.searchsorted(self.x, deg, side="right") - 1, 0, self.x.size - 2)
+        h = self.x[i + 1] - self.x[i]
+        s = (deg - self.x[i]) / h
+        s2, s3 = s * s, s * s * s
+        self.i, self.h = i, h
+        self.w = (2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2, (s3 - s2) * h)
+        k = 180.0 / math.pi / h
+        self.dw = ((6 * s2 - 6 * s) * k, (3 * s2 - 4 * s + 1) * h * k, (-6 * s2 + 6 * s) * k,
+                   (3 * s2 - 2 * s) * h * k)
+
+    def values(self, vals: F64) -> tuple[F64, F64]:
+        """λ and dλ/dφ (per radian) at the points for key values ``vals``.
+
+        ``vals`` has shape (n,) or (m, n) (m fields at once); the results have the
+        points' shape, after ``m`` when given.
+        """
+        v = np.atleast_2d(vals)
+        y = np.concatenate([v, v, v], axis=-1)
+        d = _slopes(self.x, y)
+        i = self.i.reshape(-1)
+        y0, y1, d0, d1 = y[:, i], y[:, i + 1], d[:, i], d[:, i + 1]
+        w = [a.reshape(-1) for a in self.w]
+        dw = [a.reshape(-1) for a in self.dw]
+        lam = np.clip(w[0] * y0 + w[1] * d0 + w[2] * y1 + w[3] * d1,
+                      v.min(axis=1, keepdims=True), v.max(axis=1, keepdims=True))
+        dlam = dw[0] * y0 + dw[1] * d0 + dw[2] * y1 + dw[3] * d1
+        shape = (v.shape[0], *self.i.shape) if np.ndim(vals) == 2 else self.i.shape
+        return lam.reshape(shape), dlam.reshape(shape)
 
 
 class Problem:
@@ -170,6 +215,9 @@ class Problem:
         self._asp1 = asp1[keep_o]
         self._ws = np.asarray(segment_weights, np.float64).reshape(-1)[keep_s]
         self._wo = np.asarray(object_weights, np.float64).reshape(-1)[keep_o]
+        grid = np.arange(0.0, 360.0, KEY_STEP_DEG)
+        self._basis = (_Basis(grid, self._deg) if self._pts.shape[0] else None,
+                       _Basis(grid, self._odeg) if self._objs.shape[0] else None)
 
     def _set(self, pts: F64, objs: F64) -> None:
         """Precompute what no λ changes: radii, directions, the two radial maps' parts."""
@@ -202,7 +250,9 @@ class Problem:
         """
         if self._pts.shape[0] == 0:
             return np.zeros(0)
-        lam, _ = _field_values(field, self._deg)
+        return self._line_dev(_field_values(field, self._deg)[0])
+
+    def _line_dev(self, lam: F64) -> F64:
         g = lam * self._g1 + (1.0 - lam) * self._g0
         return _deviation(self._pts * g[..., None])
 
@@ -217,8 +267,10 @@ class Problem:
         """
         if self._objs.shape[0] == 0:
             return np.zeros(0)
+        return self._aspect(*_field_values(field, self._odeg, derivative=True))
+
+    def _aspect(self, lam: F64, dlam: F64) -> F64:
         r, R = self._ro, self.R
-        lam, dlam = _field_values(field, self._odeg, derivative=True)
         rho = rho_of_r(r, lam, R)
         a = drho_dr(r, lam, R) * (1.0 + r * r)
         sin_t = r / np.sqrt(1.0 + r * r)
@@ -231,29 +283,49 @@ class Problem:
         disc = np.sqrt(np.maximum(t * t - 4.0 * det * det, 0.0))
         smax2, smin2 = (t + disc) / 2.0, (t - disc) / 2.0
         d = np.where(smin2 > 0, smax2 / np.maximum(smin2, 1e-300) - 1.0, np.inf)
-        return np.sqrt(1.0 + np.maximum(d, 0.0)).reshape(-1, 5).max(axis=1)
+        asp = np.sqrt(1.0 + np.maximum(d, 0.0))
+        return asp.reshape(*asp.shape[:-1], -1, 5).max(axis=-1)
 
     def errors(self, field: LambdaField) -> tuple[float, float]:
-        """Weighted mean line error and object error (each 0 when there is none).
+        """Weighted mean line error and object error (each 0 when there is none)."""
+        lp = _field_values(field, self._deg)[0] if self._pts.shape[0] else None
+        lo = (_field_values(field, self._odeg, derivative=True) if self._objs.shape[0]
+              else None)
+        return self._errors(lp, lo)
 
-        """
+    def _errors(self, lp: F64 | None, lo: tuple[F64, F64] | None) -> tuple[float, float]:
         le = oe = 0.0
-        if self._pts.shape[0]:
-            le = float(np.average(self.line_deviation(field) / self._dev0, weights=self._ws))
-        if self._objs.shape[0]:
-            rel = np.maximum(self.object_aspect(field) - 1.0, 0.0) / self._asp1
-            oe = float(np.average(rel, weights=self._wo))
+        if lp is not None:
+            le = (self._line_dev(lp) / self._dev0) @ self._ws / self._ws.sum()
+        if lo is not None:
+            rel = np.maximum(self._aspect(*lo) - 1.0, 0.0) / self._asp1
+            oe = rel @ self._wo / self._wo.sum()
         return le, oe
 
     def cost(self, field: LambdaField) -> float:
         """μ · line error + (1 - μ) · object error, a pull towards the default λ and a
         small cost of zig-zag keys."""
-        le, oe = self.errors(field)
-        v = np.asarray(field.values)
-        pull = _PULL * float(np.mean((v - self.default) ** 2))
+        return float(self._total(self.errors(field), np.asarray(field.values))[0])
+
+    def _grid_cost(self, vals: F64) -> Any:
+        """:meth:`cost` of fields keyed at the grid directions with ``vals`` (fast path).
+
+        ``vals`` of shape (n,) gives a float, (m, n) an array of m costs.
+        """
+        b = self._basis
+        lp = b[0].values(vals)[0] if b[0] is not None else None
+        lo = b[1].values(vals) if b[1] is not None else None
+        out = self._total(self._errors(lp, lo), np.atleast_2d(vals))
+        return float(out[0]) if np.ndim(vals) == 1 else out
+
+    def _total(self, errors: tuple[Any, Any], v: F64) -> Any:
+        le, oe = errors
+        v = np.atleast_2d(v)
+        pull = _PULL * np.mean((v - self.default) ** 2, axis=-1)
         # Keys that zig-zag cost a little: of two fields as good, the smoother is chosen.
-        wiggle = _WIGGLE * float(np.sum(np.diff(np.concatenate([v, v[:1]])) ** 2))
-        return self.mu * le + (1.0 - self.mu) * oe + pull + wiggle
+        wiggle = _WIGGLE * np.sum(np.diff(np.concatenate([v, v[:, :1]], axis=-1),
+                                          axis=-1) ** 2, axis=-1)
+        return self.mu * np.asarray(le) + (1.0 - self.mu) * np.asarray(oe) + pull + wiggle
 
     # -- choice ------------------------------------------------------------------------------
     def solve(self) -> Choice:
@@ -270,6 +342,8 @@ class Problem:
         best_vals, cur = np.full(len(angles), best_c), const_cost
         for start in (self._evidence_start(np.asarray(angles), best_c),
                       np.full(len(angles), best_c)):
+            if cur < const_cost * (1.0 - _PER_DIRECTION_GAIN):
+                break  # the evidence's own start found a clear gain: no second start
             vals, c = self._descend(angles, start)
             if c < cur:
                 best_vals, cur = vals, c
@@ -294,26 +368,32 @@ class Problem:
         return out
 
     def _descend(self, angles: tuple[float, ...], vals: F64) -> tuple[F64, float]:
-        """Coordinate descent over one key and two neighbouring keys at a time."""
+        """Coordinate descent over one key and two neighbouring keys at a time (every
+        candidate of a key scored in one batch)."""
         n = len(angles)
         vals = vals.copy()
-        cur = self.cost(LambdaField(angles, tuple(vals)))
+        cur = self._grid_cost(vals)
         for steps in (np.array([0.0, 0.25, 0.5, 0.75, 1.0]), np.array([-0.1, 0.1]),
                       np.array([-0.05, 0.05])):
             relative = steps[0] < 0
             for _ in range(3):
                 changed = False
                 for k in range(n):
+                    trials = []
                     for width in (1, 2):
                         idx = [(k + j) % n for j in range(width)]
                         for v in steps:
                             w = vals.copy()
-                            w[idx] = np.clip(vals[idx] + v, 0, 1) if relative else v
-                            if np.array_equal(w, vals):
-                                continue
-                            c = self.cost(LambdaField(angles, tuple(w)))
-                            if c < cur - 1e-9:
-                                cur, vals, changed = c, w, True
+                            w[idx] = np.round(np.clip(vals[idx] + v, 0, 1), 6) if relative \
+                                else v
+                            if not np.array_equal(w, vals):
+                                trials.append(w)
+                    if not trials:
+                        continue
+                    costs = self._grid_cost(np.array(trials))
+                    j = int(np.argmin(costs))
+                    if costs[j] < cur - 1e-9:
+                        cur, vals, changed = float(costs[j]), trials[j], True
                 if not changed:
                     break
         return vals, cur
@@ -328,7 +408,7 @@ class Problem:
             for a in list(keys):
                 rest = {k: v for k, v in keys.items() if k != a}
                 f = LambdaField(tuple(rest), tuple(rest.values()))
-                if abs(float(f(math.radians(a))) - keys[a]) > 0.02:
+                if abs(float(_field_values(f, np.array([a]))[0][0]) - keys[a]) > 0.02:
                     continue
                 c = self.cost(f)
                 if c <= cost * 1.01 + 1e-9:
