@@ -3,7 +3,8 @@
 Writes a synthetic 1080p H.264 clip of two shots (the ceiling-and-floor layout with
 spheres at the sides, panning, then a cut to a second layout), then alternately
 plans it (:func:`zbvideo.plan.plan_clip`, default settings: every frame decoded for
-the cut detector, two frames a second analysed at 640 px) and corrects it with the
+the cut detector, two frames a second analysed at 640 px; the libraries both load are
+loaded once before timing) and corrects it with the
 planned λ (:func:`zbvideo.pipeline.correct_video`, default encoder settings: x264,
 crf 18, preset medium), and prints the median CPU time (all threads of the process)
 and wall time of each and their ratios. The issue's budget: planning costs at most
@@ -77,6 +78,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "clip.mp4"
         _clip(src, w, h, a.frames, a.rate, a.hfov)
+        # Libraries both sides load (SciPy, OpenCV's cascades) are loaded before timing.
+        plan_clip(src, corr, rate=0.5)
         plan_cpu, plan_wall, corr_cpu, corr_wall = [], [], [], []
         res = None
         for _ in range(a.repeat):

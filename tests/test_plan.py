@@ -25,7 +25,7 @@ from zbvideo.geometry.transform import ViewTransform
 from zbvideo.plan import plan_clip, plan_image
 from zbvideo.plan.score import Problem, _field_values
 from zbvideo.settings import Correction
-from zbvideo.synth import Plank, Scene, Sphere
+from zbvideo.synth import Plank, Scene, Sphere, Wall
 
 W, H = 960, 540
 
@@ -260,18 +260,22 @@ def test_plan_cli_and_bad_input(tmp_path: Path, run_cli) -> None:
 
 
 def test_face_detector_fires_on_a_real_face() -> None:
-    """The Haar cascades find scikit-image's astronaut (a real photograph) at 160 px."""
+    """The Haar cascades find the face of scikit-image's astronaut (a real photograph)
+    in a 640×360 analysis picture, where it is about 75 px wide."""
     import cv2
     from skimage import data
 
     from zbvideo.plan.detect import faces
 
-    gray = cv2.resize(cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2GRAY), (160, 160),
-                      interpolation=cv2.INTER_AREA)
+    photo = cv2.resize(cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2GRAY), (400, 400),
+                       interpolation=cv2.INTER_AREA)
+    gray = np.full((360, 640), 128, np.uint8)
+    gray[:, 120:520] = photo[:360]
     found = faces(gray)
     assert len(found) == 1
     x, y, w, h = found[0]
-    assert 40 < x + w / 2 < 90 and 20 < y + h / 2 < 60  # her face, left of centre, upper half
+    # Her face: at (177..272, 66..161) of the 512 px photograph, scaled by 400/512.
+    assert 120 + 138 < x + w / 2 < 120 + 212 and 52 < y + h / 2 < 126
 
 
 def test_grid_cost_equals_field_cost() -> None:
@@ -346,3 +350,30 @@ def test_plan_through_a_lens() -> None:
     assert all(len(sg.points) == 9 for sg in ev.segments)
     f = res.static_field
     assert f is not None and float(f(math.radians(90))) > float(f(0.0))
+
+
+def test_content_change_within_a_shot_ramps_slowly(tmp_path: Path) -> None:
+    """A dissolve from one layout to another (no cut): λ changes at most 0.5 per second and
+    monotonically in every direction (never oscillates)."""
+    a = _scene(LAYOUTS[0]).render(480, 270, 130, ss=1).image.astype(np.float64)
+    # B: the spheres up and down, straight vertical lines at the left and right.
+    sb = Scene((Sphere.at_direction(-5, 22, 2.5, 0.3, (0.9, 0.8, 0.1)),
+                Sphere.at_direction(6, -22, 2.5, 0.3, (0.1, 0.7, 0.2))),
+               wall=Wall(z=4.0, spacing=3.0, line_width=0.08, horizontal=False, checker=False))
+    b = sb.render(480, 270, 130, ss=1).image.astype(np.float64)
+    frames = []
+    for i in range(80):  # 10 fps: 3.5 s of A, a 1 s dissolve, 3.5 s of B
+        w = min(1.0, max(0.0, (i - 35) / 10))
+        frames.append(np.round((1 - w) * a + w * b).astype(np.uint8))
+    clip = _write(tmp_path / "dissolve.mkv", frames)
+    res = plan_clip(clip, Correction(camera=CameraSpec(hfov=130)))
+    assert res.evidence.cuts == []
+    assert [s.starts_at for s in res.evidence.shots] == ["start", "content"]
+    track = res.keyframes.track()
+    t = np.linspace(0, 7.9, 791)
+    vals = np.array([track.values_at(float(x)) for x in t])
+    rate = np.abs(np.diff(vals, axis=0)).max() / (t[1] - t[0])
+    assert rate <= 0.5 + 1e-6
+    d = np.diff(vals, axis=0)
+    assert np.all((d >= -1e-12).all(axis=0) | (d <= 1e-12).all(axis=0))  # monotone
+    assert not np.allclose(vals[0], vals[-1])

@@ -52,8 +52,15 @@ _KIND_WEIGHT = {"face": 2.0, "person": 1.5, "blob": 1.0}
 _MAX_SEGMENTS = 96
 #: Most objects scored per shot (the largest).
 _MAX_OBJECTS = 64
-#: Cut thresholds: histogram (Bhattacharyya) distance, mean absolute thumbnail change.
-_CUT_HIST, _CUT_MAD = 0.3, 0.12
+#: Largest rate of change of λ within a shot (per second).
+MAX_RATE = 0.5
+#: L1 distance of evidence signatures (of at most 4) that counts as a content change.
+_CONTENT_CHANGE = 1.2
+#: Cut thresholds: histogram (Bhattacharyya) distance, mean absolute thumbnail change (and
+#: the least such change with a histogram jump); how many times the change just before and
+#: just after it a cut's change must be.
+_CUT_HIST, _CUT_MAD, _CUT_MAD_MIN = 0.3, 0.12, 0.04
+_CUT_JUMP = 2.5
 
 
 @dataclass
@@ -188,9 +195,10 @@ def _analysis_size(width: int, height: int, target: int) -> tuple[int, int]:
 
 
 # -- one picture --------------------------------------------------------------------------------
-def _detect(bgr: NDArray[np.uint8], plane: _Plane, index: int, time_s: float
-            ) -> FrameEvidence:
-    """Detections of one analysis picture (already rectilinear) as evidence."""
+def _detect(bgr: NDArray[np.uint8], plane: _Plane, index: int, time_s: float,
+            people: bool = True) -> FrameEvidence:
+    """Detections of one analysis picture (already rectilinear) as evidence
+    (``people=False`` leaves out the HOG people detector, the costliest)."""
     import cv2
 
     from zbvideo.plan import detect
@@ -209,7 +217,7 @@ def _detect(bgr: NDArray[np.uint8], plane: _Plane, index: int, time_s: float
     found: list[tuple[str, float, float, float]] = []
     for x, y, w, h in detect.faces(gray):
         found.append(("face", x + w / 2, y + h / 2, max(w, h) / 2))
-    for x, y, w, h in detect.people(gray):
+    for x, y, w, h in detect.people(gray) if people else []:
         found.append(("person", x + w / 2, y + h / 2, max(w, h) / 2))
     for x, y, r in detect.blobs(bgr):
         if not any(math.hypot(x - a, y - b) < max(r, c) for _, a, b, c in found):
@@ -325,6 +333,12 @@ def _choose(frames: list[FrameEvidence], plane: _Plane, src_focal: float, mu: fl
     return choice.field, choice.cost, _reason(segs, objs, len(frames))
 
 
+def _max_change(a: LambdaField, b: LambdaField) -> float:
+    """Largest difference of two fields over the directions (every degree)."""
+    phi = np.radians(np.arange(0.0, 360.0, 1.0))
+    return float(np.max(np.abs(a(phi) - b(phi))))
+
+
 def _field_key(f: LambdaField) -> dict[str, float]:
     if f.is_constant:
         return {"all": float(f.values[0])}
@@ -376,32 +390,91 @@ def plan_image(image: NDArray, correction: Correction | None = None, *,
     return _finish(ev, plane, [(0, 0, Fraction(0), Fraction(0))], [Fraction(0)], {0: pic})
 
 
+def _content_parts(frames: list[FrameEvidence]) -> list[list[FrameEvidence]]:
+    """Split one shot's analysed frames where what they hold changes (no cut needed).
+
+    Each frame's signature is where its evidence lies: the share of its line points and
+    of its objects in each of 12 direction bins. The shot is split in two at the frame
+    that best separates the mean signatures of the two sides, if they differ by more
+    than :data:`_CONTENT_CHANGE` (L1, of at most 4), each side holding at least two
+    analysed frames; then each side likewise.
+    """
+    if len(frames) < 4:
+        return [frames]
+    sig = np.array([_signature(f) for f in frames])
+    best, at = 0.0, 0
+    for k in range(2, len(frames) - 1):
+        d = float(np.abs(sig[:k].mean(axis=0) - sig[k:].mean(axis=0)).sum())
+        if d > best:
+            best, at = d, k
+    if best <= _CONTENT_CHANGE:
+        return [frames]
+    return _content_parts(frames[:at]) + _content_parts(frames[at:])
+
+
+def _signature(f: FrameEvidence) -> NDArray[np.float64]:
+    lines = np.zeros(12)
+    objs = np.zeros(12)
+    for sg in f.segments:
+        for p in sg.phi_deg:
+            lines[int(p // 30) % 12] += sg.length_px
+    for o in f.objects:
+        objs[int(o.phi_deg // 30) % 12] += 1.0
+    return np.concatenate([lines / max(lines.sum(), 1e-12), objs / max(objs.sum(), 1e-12)])
+
+
 def _finish(ev: Evidence, plane: _Plane, shots: list[tuple[int, int, Fraction, Fraction]],
             times: list[Fraction], pictures: dict[int, NDArray[np.uint8]]) -> PlanResult:
-    """Choose each shot's field, merge equal neighbours, write the keys."""
+    """Choose each shot's (or content part's) field, merge equal neighbours, write keys.
+
+    At a cut: the old field held to the last frame before it, the new one from the cut's
+    frame. At a content change inside a shot: a ramp between two keys, long enough that
+    λ changes by at most :data:`MAX_RATE` per second (the monotone cubic between two keys
+    with flat ends peaks at 1.5 times its mean slope).
+    """
     focal = plane.cam.fx * plane.scale
     fields: list[LambdaField] = []
     keys: list[dict[str, Any]] = []
     comments: list[str] = []
-    for n, (first, last, t0, t1) in enumerate(shots, start=1):
-        frames = [f for f in ev.frames if first <= f.index <= last]
-        for i, f in enumerate(ev.frames):
-            if first <= f.index <= last:
-                ev.frames[i] = dataclasses.replace(f, shot=n)
-        fld, cost, why = _choose(frames, plane, focal, ev.mu, ev.default_lambda)
-        where = f"shot {n}, {float(t0):.2f}–{float(t1):.2f} s: {why}"
-        ev.shots.append(Shot(n, first, last, float(t0), float(t1), _field_key(fld), why,
-                             round(float(cost), 6)))
-        if fields and fld == fields[-1]:
+    number = 0
+    for n, (first, last, _t0, _t1) in enumerate(shots, start=1):
+        shot_frames = [f for f in ev.frames if first <= f.index <= last]
+        parts = _content_parts(shot_frames) if shot_frames else [[]]
+        for j, frames in enumerate(parts):
+            number += 1
+            p_first = first if j == 0 else frames[0].index
+            p_last = last if j == len(parts) - 1 else parts[j + 1][0].index - 1
+            p_t0, p_t1 = times[p_first], times[p_last]
+            for i, f in enumerate(ev.frames):
+                if p_first <= f.index <= p_last:
+                    ev.frames[i] = dataclasses.replace(f, shot=number)
+            fld, cost, why = _choose(frames, plane, focal, ev.mu, ev.default_lambda)
+            label = f"shot {n}" if len(parts) == 1 else f"shot {n} part {j + 1}"
+            where = f"{label}, {float(p_t0):.2f}–{float(p_t1):.2f} s: {why}"
+            ev.shots.append(Shot(number, p_first, p_last, float(p_t0), float(p_t1),
+                                 _field_key(fld), why, round(float(cost), 6),
+                                 "start" if number == 1 else ("cut" if j == 0 else "content")))
+            if fields and fld == fields[-1]:
+                fields.append(fld)
+                comments[-1] = comments[-1] + f"; same λ for {label}"
+                continue
+            if fields and j == 0:  # a cut: hold the old λ up to its last frame, then switch
+                hold = max(_floor6(times[p_first - 1]), keys[-1]["time"] + Fraction(1, 10**6))
+                keys.append({"time": hold, "field": fields[-1]})
+                comments.append(f"end of shot {n - 1}: hold its λ up to the cut")
+                keys.append({"time": _ceil6(p_t0), "field": fld})
+            elif fields:  # a content change: ramp at MAX_RATE around the change
+                change = _max_change(fields[-1], fld)
+                half = Fraction(1.5 * change / MAX_RATE / 2).limit_denominator(10**6)
+                mid = (times[parts[j - 1][-1].index] + p_t0) / 2
+                lo = max(_ceil6(mid - half), keys[-1]["time"] + Fraction(1, 10**6))
+                keys.append({"time": lo, "field": fields[-1]})
+                comments.append(f"{label}: content changes, λ ramps from here")
+                keys.append({"time": _ceil6(lo + 2 * half), "field": fld})
+            else:
+                keys.append({"time": Fraction(0), "field": fld})
+            comments.append(where)
             fields.append(fld)
-            comments[-1] = comments[-1] + f"; same λ for shot {n}"
-            continue
-        if fields:  # hold the previous shot's λ up to its last frame, then switch
-            keys.append({"time": _floor6(times[first - 1]), "field": fields[-1]})
-            comments.append(f"end of shot {n - 1}: hold its λ up to the cut")
-        keys.append({"time": _ceil6(t0) if fields else Fraction(0), "field": fld})
-        comments.append(where)
-        fields.append(fld)
     union = sorted({a for k in keys for a in (() if k["field"].is_constant
                                                else k["field"].angles_deg)})
     from zbvideo.keyframes import Key
@@ -490,10 +563,29 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
         cuts: list[int] = []
         pictures: dict[int, NDArray[np.uint8]] = {}
         prev: tuple[Any, Any] | None = None
-        next_t = Fraction(0)
         step = Fraction(1) / Fraction(rate).limit_denominator(1000)
         tb = vs.time_base
         pts0: int | None = None
+        state = {"next_t": Fraction(0)}
+
+        def analyse(i: int, t: Fraction, bgr: NDArray[np.uint8], cut: bool) -> None:
+            pic = _prepare(bgr, plane, aw, ah)
+            # People move slowly: HOG on every other analysed frame and on a shot's first.
+            hog = cut or len(ev.frames) % 2 == 0
+            ev.frames.append(_detect(pic, plane, i, float(t), people=hog))
+            if (cut or i == 0) and len(pictures) < 3:  # a shot's first frame, for reports
+                pictures[i] = pic
+            state["next_t"] = t + step
+
+        def small(frame: Any) -> NDArray[np.uint8]:
+            return frame.reformat(width=aw, height=ah, format="bgr24",
+                                  interpolation="AREA").to_ndarray()
+
+        # A cut is a jump in the frame-to-frame change: above the thresholds and well above
+        # the change just before and just after it (a dissolve or a fast pan changes every
+        # frame alike). The decision waits for the next frame: pending = (i, t, bgr, score).
+        pending: tuple[int, Fraction, NDArray[np.uint8], float] | None = None
+        last_score = 0.0
         for kind, frame in vs.packets_and_frames(set()):
             if kind != "frame":
                 continue
@@ -506,22 +598,30 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
                                    interpolation="FAST_BILINEAR").to_ndarray()
             hist = cv2.calcHist([thumb], [0], None, [32], [0, 256])
             cv2.normalize(hist, hist)
-            cut = False
+            score = 0.0
             if prev is not None:
                 d_hist = cv2.compareHist(prev[1], hist, cv2.HISTCMP_BHATTACHARYYA)
                 mad = float(np.mean(np.abs(thumb.astype(np.int16) - prev[0]))) / 255.0
-                cut = d_hist > _CUT_HIST or mad > _CUT_MAD
+                # A histogram jump alone is not a cut: a flat colour crossing a bin edge
+                # gives one; the picture must change too.
+                score = max(d_hist / _CUT_HIST, mad / _CUT_MAD) if mad >= _CUT_MAD_MIN else 0.0
             prev = (thumb.astype(np.int16), hist)
-            if cut:
-                cuts.append(i)
-            if cut or t >= next_t:
-                bgr = frame.reformat(width=aw, height=ah, format="bgr24",
-                                     interpolation="AREA").to_ndarray()
-                pic = _prepare(bgr, plane, aw, ah)
-                ev.frames.append(_detect(pic, plane, i, float(t)))
-                if (cut or i == 0) and len(pictures) < 3:  # a shot's first frame, for reports
-                    pictures[i] = pic
-                next_t = t + step
+            if pending is not None:
+                pi, pt, pbgr, ps = pending
+                is_cut = ps > _CUT_JUMP * score
+                if is_cut:
+                    cuts.append(pi)
+                if is_cut or pt >= state["next_t"]:
+                    analyse(pi, pt, pbgr, is_cut)
+                pending = None
+            if score > 1.0 and score > _CUT_JUMP * last_score:
+                pending = (i, t, small(frame), score)
+            elif t >= state["next_t"]:
+                analyse(i, t, small(frame), False)
+            last_score = score
+        if pending is not None:  # the last frame: nothing after it to compare with
+            cuts.append(pending[0])
+            analyse(*pending[:3], True)
     finally:
         vs.close()
     if not times:

@@ -89,6 +89,7 @@ def _nms(boxes: list[tuple[float, float, float, float]], overlap: float = 0.3
 
 #: Widths the face and people detectors run at (pixels; smaller pictures as they are).
 FACE_WIDTH = 320
+PROFILE_WIDTH = 240
 PEOPLE_WIDTH = 480
 
 
@@ -105,19 +106,24 @@ def _reduced(gray: NDArray[np.uint8], width: int) -> tuple[NDArray[np.uint8], fl
 def faces(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
     """Faces, frontal and in profile (both ways), as ``(x, y, w, h)`` boxes in pixels.
 
-    The cascades run at :data:`FACE_WIDTH` (faces from 20 px there: 6% of the width).
+    The frontal cascade runs at :data:`FACE_WIDTH`, the profile one, both ways, at
+    :data:`PROFILE_WIDTH`; in practice faces are found from about a tenth of the picture's
+    width (a 35 px face in a 320 px picture).
     """
     import cv2
 
-    small, k = _reduced(gray, FACE_WIDTH)
-    eq = cv2.equalizeHist(small)
-    w = small.shape[1]
     boxes: list[tuple[float, float, float, float]] = []
-    for name in ("haarcascade_frontalface_default.xml", "haarcascade_profileface.xml"):
+    for name, width in (("haarcascade_frontalface_default.xml", FACE_WIDTH),
+                        ("haarcascade_profileface.xml", PROFILE_WIDTH)):
+        small, k = _reduced(gray, width)
+        eq = cv2.equalizeHist(small)
+        w = small.shape[1]
         c = _cascade(name)
         for flip in (False, True) if "profile" in name else (False,):
             img = eq[:, ::-1].copy() if flip else eq
-            for (x, y, bw, bh) in c.detectMultiScale(img, 1.2, 4, minSize=(20, 20)):
+            # The frontal cascade on finer scale steps: it finds the most faces.
+            sf = 1.2 if "profile" in name else 1.1
+            for (x, y, bw, bh) in c.detectMultiScale(img, sf, 4, minSize=(20, 20)):
                 x0 = (w - x - bw) if flip else x
                 boxes.append((float(x0) * k, float(y) * k, float(bw) * k, float(bh) * k))
     return _nms(boxes)

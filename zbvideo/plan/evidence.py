@@ -89,12 +89,13 @@ class FrameEvidence:
 
 @dataclass(frozen=True)
 class Shot:
-    """One shot (frames between two cuts) and the λ chosen for it.
+    """One shot (frames between two cuts), or a part of one where its content changes,
+    and the λ chosen for it.
 
     Attributes
     ----------
     number : int
-        1-based.
+        1-based, counting shots and their parts.
     first_frame, last_frame : int
         Frame indices (inclusive).
     start_s, end_s : float
@@ -105,6 +106,9 @@ class Shot:
         What the evidence was (the comment written beside its key).
     cost : float
         The plan's weighted error of the chosen λ (0: nothing to correct).
+    starts_at : {"start", "cut", "content"}
+        What begins it: the clip's start, a cut, or a change of content within a shot
+        (then λ ramps from the previous part's field, at most 0.5 per second).
     """
 
     number: int
@@ -115,6 +119,7 @@ class Shot:
     lam: dict[str, float]
     reason: str
     cost: float
+    starts_at: str = "start"
 
 
 @dataclass
