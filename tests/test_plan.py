@@ -377,3 +377,48 @@ def test_content_change_within_a_shot_ramps_slowly(tmp_path: Path) -> None:
     d = np.diff(vals, axis=0)
     assert np.all((d >= -1e-12).all(axis=0) | (d <= 1e-12).all(axis=0))  # monotone
     assert not np.allclose(vals[0], vals[-1])
+
+
+def test_still_auto_with_mu_and_empty_clip(tmp_path: Path, run_cli) -> None:
+    """A still with ``--lambda auto --mu``: the planned field is applied; a clip with no
+    frame to analyse (shorter than one sample) is refused in one line, exit 2."""
+    import cv2
+
+    img = _scene(LAYOUTS[0]).render(480, 270, 130, ss=1).image[:, :, ::-1]
+    src = tmp_path / "s.png"
+    cv2.imwrite(str(src), img)
+    r = run_cli("correct", str(src), "-o", str(tmp_path / "o.png"), "--hfov", "130",
+                "--lambda", "auto", "--mu", "0.3", "--json")
+    assert r.returncode == 0, r.stderr
+    assert ":" in json.loads(r.stdout)["lambda"]  # a still's summary: λ at the top level
+    empty = tmp_path / "empty.mkv"  # a header and a video stream, no frame at all
+    c = av.open(str(empty), "w")
+    st = c.add_stream("ffv1", rate=10)
+    st.width, st.height, st.pix_fmt = 64, 48, "yuv420p"
+    c.start_encoding()
+    c.close()
+    assert empty.stat().st_size > 0
+    out = tmp_path / "k.toml"
+    r = run_cli("plan", str(empty), "-o", str(out), "--hfov", "120")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert str(empty) in r.stderr
+    assert not out.exists()
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1.5, 1.5), min_size=4, max_size=4),
+       st.lists(st.floats(-1.2, 1.2), min_size=2, max_size=2),
+       st.floats(0.5, 3.0))
+def test_perspective_keeps_lines_stereographic_keeps_shapes(seg: list, obj: list,
+                                                            R: float) -> None:
+    """λ = 1 maps every segment straight; λ = 0 (conformal) leaves every object's aspect 1."""
+    s = np.array(seg).reshape(1, 2, 2)
+    o = np.array([[*obj, 0.0]])
+    P = Problem(R, s, np.ones(1), o, np.ones(1), 0.5, 0.0)
+    P._set(np.linspace(s[:, :1], s[:, 1:], 24, axis=2).reshape(1, 24, 2), o)
+    assert P.line_deviation(LambdaField.constant(1.0))[0] <= 1e-12 * (1 + np.abs(s).max())
+    assert P.object_aspect(LambdaField.constant(0.0))[0] == pytest.approx(1.0, abs=1e-9)

@@ -271,7 +271,8 @@ def _check_exclusive(s: Mapping[str, Any], where: str) -> None:
                           "focal length and the sensor size)")
     if "lens_model" in s and "lens" not in s:
         raise ConfigError(f"{where}: 'lens_model' needs a lens calibration file ('lens')")
-    lam = [k for k in LAMBDA_KEYS if k in s]
+    # lambda = "auto" takes mu as the plan's trade-off.
+    lam = [k for k in LAMBDA_KEYS if k in s and not (k == "mu" and s.get("lambda") == "auto")]
     if len(lam) > 1:
         raise ConfigError(f"{where}: {' and '.join(map(repr, lam))} both give λ: keep only one")
 

@@ -73,7 +73,8 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
                    help='λ per direction, e.g. "0:0.0,90:0.5,180:1.0" (0° right, 90° up)')
     t.add_argument("--mu", type=float, metavar="M",
                    help="choose λ for the picture: the one minimising μ·K + (1-μ)·D (sup "
-                        "norms; 0 keeps shapes, 1 keeps lines); instead of --lambda")
+                        "norms; 0 keeps shapes, 1 keeps lines); instead of --lambda, or with "
+                        "--lambda auto as the plan's trade-off")
     t.add_argument("--profile", choices=["eq1", "optimal"],
                    help="radial map: eq1 (default, Equation 1) or optimal (the numerically "
                         "solved minimax map for the picture and --mu: at μ=0.5 its largest "
@@ -132,7 +133,7 @@ def _explicit_settings(args: argparse.Namespace) -> dict[str, Any]:
         raise InvalidArgumentError("--keyframes and --lambda/--lambda-at both set λ: give only one")
     if "lens_model" in out and "lens" not in out:
         raise InvalidArgumentError("--lens-model needs --lens FILE (the calibration)")
-    if "mu" in out:
+    if "mu" in out and out.get("lambda") != "auto":  # with auto, μ is the plan's trade-off
         given = [f for f, k in (("--lambda", "lambda"), ("--lambda-at", "lambda_at"),
                                 ("--keyframes", "keyframes")) if k in out]
         if given:

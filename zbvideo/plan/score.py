@@ -277,12 +277,15 @@ class Problem:
         with np.errstate(invalid="ignore", divide="ignore"):
             b = np.where(r > 0, dlam * (r / R - rho_of_r(r, 0.0, R)) / sin_t, 0.0)
             c = np.where(r > 0, rho / sin_t, a)
-        # Singular values of [[a, b], [0, c]]: s² = (t ± sqrt(t² - 4 det²)) / 2.
+        # Singular values of [[a, b], [0, c]]: s² = (t ± disc) / 2 with t = a² + b² + c² and
+        # disc² = t² - 4a²c² = ((a - c)² + b²)((a + c)² + b²) (no cancellation); then
+        # s_min² = a²c² / s_max² and D = (s_max² - s_min²) / s_min² = disc / s_min².
         t = a * a + b * b + c * c
-        det = a * c
-        disc = np.sqrt(np.maximum(t * t - 4.0 * det * det, 0.0))
-        smax2, smin2 = (t + disc) / 2.0, (t - disc) / 2.0
-        d = np.where(smin2 > 0, smax2 / np.maximum(smin2, 1e-300) - 1.0, np.inf)
+        disc = np.sqrt(((a - c) ** 2 + b * b) * ((a + c) ** 2 + b * b))
+        smax2 = (t + disc) / 2.0
+        with np.errstate(invalid="ignore", divide="ignore"):
+            smin2 = (a * c) ** 2 / smax2
+            d = np.where(smin2 > 0, disc / smin2, np.inf)
         asp = np.sqrt(1.0 + np.maximum(d, 0.0))
         return asp.reshape(*asp.shape[:-1], -1, 5).max(axis=-1)
 
