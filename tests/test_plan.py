@@ -245,9 +245,15 @@ def test_plan_cli_and_bad_input(tmp_path: Path, run_cli) -> None:
     img = np.full((64, 96, 3), 90, np.uint8)
     clip = _write(tmp_path / "c.mkv", [img] * 3)
     out = tmp_path / "k.toml"
-    r = run_cli("plan", str(clip), "-o", str(out), "--hfov", "120", "--json")
+    report = tmp_path / "r.png"
+    r = run_cli("plan", str(clip), "-o", str(out), "--hfov", "120", "--json",
+                "--report", str(report))
     assert r.returncode == 0, r.stderr
     assert out.exists() and json.loads(r.stdout)["static"] is True
+    assert report.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r = run_cli("correct", str(clip), "-o", str(tmp_path / "k.mkv"), "--hfov", "120",
+                "--keyframes", str(out))
+    assert r.returncode == 0, r.stderr  # the written file is what --keyframes reads
     bad = tmp_path / "bad.mp4"
     bad.write_bytes(b"not a video at all" * 10)
     for args in (("plan", str(bad), "-o", str(tmp_path / "x.toml"), "--hfov", "120"),

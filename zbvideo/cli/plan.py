@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from zbvideo.cli.common import add_geometry_args, job_from_args, print_json
+from zbvideo.cli.common import add_geometry_args, print_json, settings_from_args
 from zbvideo.errors import InvalidArgumentError
+from zbvideo.jobspec import correction_from_settings
+from zbvideo.presets import LAMBDA_KEYS
 
 __all__ = ["register", "run"]
 
@@ -16,7 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                        description="Detect long straight lines and compact objects (faces, "
                                    "people, round blobs) in a clip or a still, choose λ per "
                                    "direction and per shot, and write a keyframe file that "
-                                   "--keyframes reads.")
+                                   "--keyframes reads. Only the camera (or --lens) flags and "
+                                   "--preset's camera matter here; --mu (or --prefer) sets the "
+                                   "trade-off.")
     p.add_argument("input", metavar="INPUT", help="video or still picture")
     p.add_argument("-o", "--output", metavar="KEYS.toml", required=True,
                    help="keyframe file to write")
@@ -42,12 +46,14 @@ def run(args: argparse.Namespace) -> int:
                        ("--keyframes", "keyframes")):
         if getattr(args, dest, None) is not None:
             raise InvalidArgumentError(f"plan chooses λ: drop {flag}")
-    mu = args.mu
-    args.mu = None
-    job = job_from_args(args)
+    settings = settings_from_args(args)
+    mu = settings.get("mu")
+    for key in LAMBDA_KEYS:  # a preset's λ is what the plan replaces
+        settings.pop(key, None)
+    correction = correction_from_settings(settings)
     from zbvideo.plan.output import run_plan
 
-    summary = run_plan(args.input, args.output, job.correction, prefer=args.prefer, mu=mu,
+    summary = run_plan(args.input, args.output, correction, prefer=args.prefer, mu=mu,
                        rate=args.rate, analysis_width=args.analysis_width,
                        report=args.report, overwrite=args.overwrite)
     if args.json:

@@ -77,6 +77,12 @@ class PlanResult:
         The λ field of each shot, in order.
     comments : list of str
         One comment per key of :attr:`keyframes`.
+    pictures : dict of int to numpy.ndarray
+        The analysed pictures (BGR uint8, analysis size, rectilinear) of the first frame
+        of up to three shots, by frame index (for reports; not in the evidence).
+    plane : object
+        How analysis pixels map to the rectilinear plane (internal; used by
+        :meth:`corrected`).
     """
 
     keyframes: Keyframes
