@@ -428,3 +428,38 @@ def test_perspective_keeps_lines_stereographic_keeps_shapes(seg: list, obj: list
     P._set(np.linspace(s[:, :1], s[:, 1:], 24, axis=2).reshape(1, 24, 2), o)
     assert P.line_deviation(LambdaField.constant(1.0))[0] <= 1e-12 * (1 + np.abs(s).max())
     assert P.object_aspect(LambdaField.constant(0.0))[0] == pytest.approx(1.0, abs=1e-9)
+
+
+def test_plank_stripes_are_straight_rows() -> None:
+    """A plank's stripe at depth z is drawn as the image row v = cy - f·height/z
+    (the rectilinear projection of the line y = height, z = z), across the whole width."""
+    sc = Scene((), wall=None, planks=(Plank(1.0, (2.0,), line_width=0.1),))
+    img = sc.render(320, 180, 120, ss=1).image.astype(int).sum(axis=2)
+    cam = Camera.from_hfov(320, 180, 120)
+    v = cam.cy - cam.fy * 1.0 / 2.0
+    dark = img < 150
+    rows = np.flatnonzero(dark.all(axis=1))
+    assert rows.size >= 1 and np.all(np.abs(rows - v) <= 1.5)
+    assert not dark[int(cam.cy) + 5:].any()  # below the horizon: sky, no stripe
+
+
+def test_face_in_a_wide_scene_keeps_its_shape() -> None:
+    """A real face (scikit-image's astronaut, pasted at the left margin of the striped
+    room) is found by the cascades, and the plan keeps λ low in its direction."""
+    import cv2
+    from skimage import data
+
+    lay = LAYOUTS[0]
+    img = _scene((lay[0], ((50.0, 2.0),), lay[2], lay[3])).render(W, H, lay[0], ss=1).image
+    face = cv2.resize(data.astronaut()[40:190, 150:300], (200, 200),
+                      interpolation=cv2.INTER_AREA)
+    img = img.copy()
+    img[170:370, 60:260] = face
+    res = plan_image(img[:, :, ::-1], Correction(camera=CameraSpec(hfov=lay[0])))
+    found = [o for o in res.evidence.frames[0].objects if o.kind == "face"]
+    assert len(found) == 1
+    phi = found[0].phi_deg
+    assert 170 < phi < 190  # left of centre, near the horizontal
+    f = res.static_field
+    assert float(f(math.radians(phi))) <= 0.2
+    assert float(f(math.radians(90))) >= 0.8
