@@ -12,9 +12,10 @@ saying why) and the :class:`~zbvideo.plan.evidence.Evidence` (plain data,
 override it.
 
 What the plan keeps: one constant λ when the evidence does not vary with
-direction; per-direction keys where it does; time keys only at cuts (λ is held
-within a shot, so it never changes faster than the cut itself and never
-oscillates; at a cut it switches between two keys one frame apart).
+direction; per-direction keys where it does; time keys only at cuts (λ switches
+between two keys one frame apart) and where the content changes within a shot
+(λ ramps between two keys at most :data:`MAX_RATE` per second, monotonically);
+elsewhere λ is held.
 """
 
 from __future__ import annotations
