@@ -31,6 +31,17 @@ def _pair(text: str, what: str) -> tuple[float, float]:
     return a, b
 
 
+def _lambda_arg(text: str) -> float | str:
+    """``--lambda``: a number, or ``auto`` (planned from the input, :mod:`zbvideo.plan`)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number in [0, 1] or 'auto'"
+                                         ) from None
+
+
 def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> None:
     """Add the camera, λ and framing flags (README: "Geometry").
 
@@ -57,14 +68,16 @@ def add_geometry_args(p: argparse.ArgumentParser, output_size: bool = True) -> N
                    help="distortion model of --lens, for a file that names none (refused "
                         "if the file names another)")
     t = p.add_argument_group("transformation")
-    t.add_argument("--lambda", dest="lam", type=float, metavar="L",
+    t.add_argument("--lambda", dest="lam", type=_lambda_arg, metavar="L",
                    help=f"λ in [0, 1]: 0 keeps shapes (stereographic), 1 keeps lines "
-                        f"(perspective); default {DEFAULT_LAMBDA}")
+                        f"(perspective), or auto: planned from the input's lines and objects "
+                        f"(zbvideo plan); default {DEFAULT_LAMBDA}")
     t.add_argument("--lambda-at", metavar="DEG:L,...",
                    help='λ per direction, e.g. "0:0.0,90:0.5,180:1.0" (0° right, 90° up)')
     t.add_argument("--mu", type=float, metavar="M",
                    help="choose λ for the picture: the one minimising μ·K + (1-μ)·D (sup "
-                        "norms; 0 keeps shapes, 1 keeps lines); instead of --lambda")
+                        "norms; 0 keeps shapes, 1 keeps lines); instead of --lambda, or with "
+                        "--lambda auto as the plan's trade-off")
     t.add_argument("--profile", choices=["eq1", "optimal"],
                    help="radial map: eq1 (default, Equation 1) or optimal (the numerically "
                         "solved minimax map for the picture and --mu: at μ=0.5 its largest "
@@ -115,13 +128,16 @@ def _explicit_settings(args: argparse.Namespace) -> dict[str, Any]:
         elif dest == "lambda_at":
             v = LambdaField.parse(v)
         out[key] = v
+    if out.get("lambda") == "auto" and ("lambda_at" in out or "keyframes" in out):
+        raise InvalidArgumentError("--lambda auto plans λ from the input: drop "
+                                   f"{'--lambda-at' if 'lambda_at' in out else '--keyframes'}")
     if "lambda" in out and "lambda_at" in out:
         raise InvalidArgumentError("--lambda and --lambda-at both set λ: give only one")
     if "keyframes" in out and ("lambda" in out or "lambda_at" in out):
         raise InvalidArgumentError("--keyframes and --lambda/--lambda-at both set λ: give only one")
     if "lens_model" in out and "lens" not in out:
         raise InvalidArgumentError("--lens-model needs --lens FILE (the calibration)")
-    if "mu" in out:
+    if "mu" in out and out.get("lambda") != "auto":  # with auto, μ is the plan's trade-off
         given = [f for f, k in (("--lambda", "lambda"), ("--lambda-at", "lambda_at"),
                                 ("--keyframes", "keyframes")) if k in out]
         if given:
