@@ -28,7 +28,8 @@ parts of its own layer or lower ones, never higher ones:
  8  jobspec, stills, pipeline, preview, bench  settings → the job objects (for the CLI and
                                                batch), the corrections of stills and video,
                                                the preview, the benchmarks
- 9  demo                                       the demonstration (runs the pipeline)
+ 9  demo, studio                               the demonstration (runs the pipeline), the
+                                               studio (a local page over the preview)
 10  batch                                      batch jobs
 11  cli                                        the command line
 12  __main__                                   ``python -m zbvideo``
@@ -69,7 +70,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("color",),
     ("settings", "presets", "analysis"),
     ("jobspec", "stills", "pipeline", "preview", "bench"),
-    ("demo",),
+    ("demo", "studio"),
     ("batch",),
     ("cli",),
     ("__main__",),

@@ -26,6 +26,7 @@ A time at or past the end of the last frame is an error.
 from __future__ import annotations
 
 import os
+import struct
 from dataclasses import replace
 from fractions import Fraction
 from pathlib import Path
@@ -43,7 +44,8 @@ from zbvideo.io.output import check_input, check_output
 from zbvideo.io.probe import is_still_image
 from zbvideo.settings import Correction
 
-__all__ = ["OVERLAYS", "pick_frame", "preview_frame"]
+__all__ = ["OVERLAYS", "check_request", "compose", "decode_frame", "pick_frame", "preview_frame",
+           "show_video", "summarize", "video_warper", "write_picture"]
 
 #: Error functions an overlay can show.
 OVERLAYS = ("K", "D")
@@ -299,18 +301,9 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
     DecodeError
         The frame cannot be decoded.
     """
-    from zbvideo.io.stills import ImageInfo, check_encodable, write_image
+    from zbvideo.io.stills import check_encodable
 
-    if index is not None and at is not None:
-        raise InvalidArgumentError("give a frame number or a time, not both")
-    if index is not None and index < 0:
-        raise InvalidArgumentError(f"frame {index} is negative")
-    if at is not None and at < 0:
-        raise InvalidArgumentError(f"time {float(at):g} s is negative: give seconds from 0")
-    if overlay is not None and overlay not in OVERLAYS:
-        raise InvalidArgumentError(f"overlay {overlay!r} is not one of {', '.join(OVERLAYS)}")
-    if (compare or overlay) and correction is None:
-        raise InvalidArgumentError("a before/after or K/D preview needs a correction")
+    check_request(correction, index=index, at=at, compare=compare, overlay=overlay)
     color = color or ColorOptions()
     src_p = check_input(src)
     out_p = check_output(out, [src_p], overwrite)
@@ -324,6 +317,56 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
         r = _still(src_p, correction, color, ctx, display, view)
     else:
         r = _video(src_p, correction, index, at, color, ctx, display, view)
+    rgb, ov = compose(r, correction, compare=compare, overlay=overlay)
+    dropped = write_picture(out_p, rgb, quality=quality, overwrite=overwrite)
+    return summarize(r, rgb, ov, correction, compare=compare, src=src_p, out=out_p,
+                     dropped=dropped)
+
+
+def check_request(correction: Correction | None, *, index: int | None = None,
+                  at: Fraction | None = None, compare: bool = False,
+                  overlay: str | None = None) -> None:
+    """Refuse an inconsistent preview request (before anything is read).
+
+    Raises
+    ------
+    InvalidArgumentError
+        Both a frame and a time, a negative one, an unknown overlay, or a
+        before/after or heatmap without a correction.
+    """
+    if index is not None and at is not None:
+        raise InvalidArgumentError("give a frame number or a time, not both")
+    if index is not None and index < 0:
+        raise InvalidArgumentError(f"frame {index} is negative")
+    if at is not None and at < 0:
+        raise InvalidArgumentError(f"time {float(at):g} s is negative: give seconds from 0")
+    if overlay is not None and overlay not in OVERLAYS:
+        raise InvalidArgumentError(f"overlay {overlay!r} is not one of {', '.join(OVERLAYS)}")
+    if (compare or overlay) and correction is None:
+        raise InvalidArgumentError("a before/after or K/D preview needs a correction")
+
+
+def compose(r: dict[str, Any], correction: Correction | None, *, compare: bool = False,
+            overlay: str | None = None) -> tuple[NDArray[np.uint8], dict[str, Any] | None]:
+    """The picture a preview shows, from the before/after pictures of one frame.
+
+    Parameters
+    ----------
+    r : dict
+        From the still or video path (``before``, ``after``: uint8 RGB of shape
+        (H, W, 3); ``tf``, ``grid``).
+    correction : Correction or None
+        The geometry shown (for the labels).
+    compare, overlay
+        As :func:`preview_frame`.
+
+    Returns
+    -------
+    rgb : numpy.ndarray of uint8, shape (H, W, 3)
+        The picture (RGB order).
+    overlay : dict or None
+        ``{"function", "max", "scale_max"}`` of the heatmap, when one is drawn.
+    """
     after = r["after"]
     ov = None
     if overlay is not None:
@@ -341,17 +384,50 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
         mu = "" if correction is None or correction.mu is None else f", mu {correction.mu:g}"
         heat = "" if ov is None else f"; {overlay} max {ov['max']:.3g}"
         _label(after, f"after: lambda {lam}{prof}{mu}{heat}")
-        rgb = _side_by_side(before, after)
-    else:
-        rgb = after
+        return _side_by_side(before, after), ov
+    return after, ov
+
+
+def write_picture(out_p: Path, rgb: NDArray[np.uint8], *, quality: int = 95,
+                  overwrite: bool = False) -> list[str]:
+    """Write a preview picture (RGB, uint8, shape (H, W, 3)) with an sRGB ICC profile.
+
+    Returns the metadata the format could not hold (see
+    :func:`~zbvideo.io.stills.write_image`).
+    """
+    from zbvideo.io.stills import ImageInfo, write_image
+
     bgr = np.ascontiguousarray(rgb[..., ::-1])
-    info = replace(ImageInfo.of_array(bgr), icc_profile=srgb_icc_profile())
-    dropped = write_image(out_p, bgr, info, quality=quality, replace=overwrite)
+    info = replace(ImageInfo.of_array(bgr), icc_profile=_dated_profile(srgb_icc_profile()))
+    return write_image(out_p, bgr, info, quality=quality, replace=overwrite)
+
+
+#: The creation date written into the sRGB profile's header (2000-01-01 00:00:00).
+_PROFILE_DATE = struct.pack(">6H", 2000, 1, 1, 0, 0, 0)
+
+
+def _dated_profile(profile: bytes) -> bytes:
+    """The profile with a fixed creation date (ICC header bytes 24–35).
+
+    Little CMS stamps the time of the call there, so without this two previews of
+    the same frame a second apart would differ in their bytes. Its profile ID
+    (bytes 84–99, an MD5 over the header) is left as it is when zero (not computed);
+    otherwise the profile is returned unchanged.
+    """
+    if len(profile) < 128 or any(profile[84:100]):
+        return profile
+    return profile[:24] + _PROFILE_DATE + profile[36:]
+
+
+def summarize(r: dict[str, Any], rgb: NDArray[np.uint8], ov: dict[str, Any] | None,
+              correction: Correction | None, *, compare: bool, src: Path, out: Path | None,
+              dropped: list[str]) -> dict[str, Any]:
+    """The JSON summary of one preview (see :func:`preview_frame`'s return value)."""
     tf = r["tf"]
     return {
-        "input": str(src_p), "output": str(out_p), "still": r["still"],
+        "input": str(src), "output": None if out is None else str(out), "still": r["still"],
         "frame_pts": r["pts"], "time": None if r["time"] is None else float(r["time"]),
-        "size": [int(bgr.shape[1]), int(bgr.shape[0])], "hdr": r["hdr"],
+        "size": [int(rgb.shape[1]), int(rgb.shape[0])], "hdr": r["hdr"],
         "source_colorspace": r["space"], "display": r["display"], "view": r["view"],
         "color": r["color"], "corrected": correction is not None, "compare": compare,
         "overlay": ov, "metadata_dropped": dropped,
@@ -392,53 +468,131 @@ def _video(src_p: Path, correction: Correction | None, index: int | None,
            view: str | None) -> dict[str, Any]:
     """Before/after display pictures of one video frame."""
     from zbvideo.io.decode import open_video
+
+    source = open_video(src_p)
+    try:
+        frame, t, tags = decode_frame(source, index, at)
+        warped = None
+        if correction is not None:
+            warper, tf, summary = video_warper(source, correction, tags, color, ctx)
+            warped = (warper.warp(frame), tf, summary)
+        return show_video(source, frame, t, tags, warped, color, ctx, display, view)
+    finally:
+        source.close()
+
+
+def decode_frame(source: Any, index: int | None = None,
+                 at: Fraction | None = None) -> tuple[Any, Fraction | None, ColorTags]:
+    """One frame of an open video (:func:`pick_frame`), with the stream's colour tags.
+
+    Returns
+    -------
+    frame : av.VideoFrame
+        The frame (its unspecified tags filled in from the container's).
+    time : Fraction or None
+        Its time from the stream's start.
+    tags : ColorTags
+        Its colour tags.
+    """
+    frame, t = pick_frame(source, index, at)
+    source.fill_colors(frame)  # tags only the container states (MOV colr)
+    return frame, t, ColorTags.from_av(frame)
+
+
+def video_warper(source: Any, correction: Correction, tags: ColorTags, color: ColorOptions,
+                 ctx: Any) -> tuple[Any, Any, dict[str, Any]]:
+    """The warper of a correction for an open video, with its grids set.
+
+    The grids are those the video pipeline makes for the correction's λ
+    (:class:`~zbvideo.maps.schedule.GridSchedule`); the warper may be kept
+    and reused for any frame of the same stream and tags.
+
+    Returns
+    -------
+    warper : Warper
+        Signal- or linear-light warper (as ``color`` says).
+    transform : ViewTransform
+        The correction resolved for the stream.
+    summary : dict
+        The colour summary of the preview (``resample_in`` ...).
+    """
     from zbvideo.io.frames import FrameWarper
     from zbvideo.maps.schedule import GridSchedule
     from zbvideo.warp import Warper, use_source
 
-    source = open_video(src_p)
-    try:
-        frame, t = pick_frame(source, index, at)
-        source.fill_colors(frame)  # tags only the container states (MOV colr)
-        tags = ColorTags.from_av(frame)
-        summary_color: dict[str, Any] = {"resample_in": color.resample_in}
-        tf = None
-        original = frame
-        if correction is not None:
-            pa = float(source.pixel_aspect)
-            tf = correction.transform(source.width, source.height, pa)
-            sizes = (source.width, source.height), (tf.width, tf.height)
-            if color.linear:
-                from zbvideo.color.resample import LinearFrameWarper
+    summary: dict[str, Any] = {"resample_in": color.resample_in}
+    pa = float(source.pixel_aspect)
+    tf = correction.transform(source.width, source.height, pa)
+    sizes = (source.width, source.height), (tf.width, tf.height)
+    if color.linear:
+        from zbvideo.color.resample import LinearFrameWarper
 
-                warper: Warper = LinearFrameWarper(
-                    source.fmt, *sizes, correction.interp, source.chroma_location, tags=tags,
-                    context=ctx, colorspace=color.ocio_colorspace)
-                summary_color = warper.describe()
-            else:
-                warper = FrameWarper(source.fmt, *sizes, correction.interp,
-                                     source.chroma_location, full_range=tags.range == "pc")
-            # The grids of the correction's λ, as the video pipeline makes them.
-            grids = GridSchedule.for_correction(correction, None, source.width, source.height,
-                                                pa, layouts=list(warper.layouts.values()))
-            use_source(warper, grids)
-            grids.close()
-            frame = warper.warp(frame)
-        resolved = tags.resolved(frame.width, frame.height, rgb=source.fmt.is_rgb,
-                                 full_range=source.fmt.full_range, warn=False)
-        hdr = is_hdr(resolved) and color.ocio_colorspace is None
-        src_space = ctx.source_for(resolved, color.ocio_colorspace)
-        dsp = display or str(ctx.config.getDefaultDisplay())
-        vw = view or ctx.default_view(src_space, dsp, hdr=hdr)
+        warper: Warper = LinearFrameWarper(
+            source.fmt, *sizes, correction.interp, source.chroma_location, tags=tags,
+            context=ctx, colorspace=color.ocio_colorspace)
+        summary = warper.describe()
+    else:
+        warper = FrameWarper(source.fmt, *sizes, correction.interp,
+                             source.chroma_location, full_range=tags.range == "pc")
+    # The grids of the correction's λ, as the video pipeline makes them.
+    grids = GridSchedule.for_correction(correction, None, source.width, source.height,
+                                        pa, layouts=list(warper.layouts.values()))
+    use_source(warper, grids)
+    grids.close()
+    return warper, tf, summary
 
-        def show(f: Any) -> NDArray[np.uint8]:
-            return frame_to_display(f, chroma_location=source.chroma_location, context=ctx,
-                                    colorspace=color.ocio_colorspace, display=dsp, view=vw)
 
-        after = show(frame)
-        before = show(original) if correction is not None else after
-    finally:
-        source.close()
+def show_video(source: Any, original: Any, t: Fraction | None, tags: ColorTags,
+               warped: tuple[Any, Any, dict[str, Any]] | None, color: ColorOptions, ctx: Any,
+               display: str | None, view: str | None,
+               before: NDArray[np.uint8] | None = None,
+               with_before: bool = True) -> dict[str, Any]:
+    """Before/after display pictures of a decoded frame and its corrected version.
+
+    Parameters
+    ----------
+    source : VideoSource
+        The open video the frame came from.
+    original : av.VideoFrame
+        The decoded frame.
+    t : Fraction or None
+        Its time.
+    tags : ColorTags
+        Its colour tags.
+    warped : (av.VideoFrame, ViewTransform, dict) or None
+        The corrected frame, its transform and the colour summary; None shows
+        the frame as it is.
+    before : numpy.ndarray of uint8, optional
+        The original's display picture when already made (a cache); it is the
+        same whatever the correction.
+    with_before : bool
+        False leaves the original's display picture out (``before`` is then None
+        unless given): a picture without ``compare`` does not show it.
+
+    Returns
+    -------
+    dict
+        ``before``, ``after`` (uint8 RGB, shape (H, W, 3)), ``tf``, ``grid``, ``still``,
+        ``pts``, ``time``, ``hdr``, ``space``, ``display``, ``view``, ``color``.
+    """
+    frame, tf, summary_color = warped if warped is not None else (
+        original, None, {"resample_in": color.resample_in})
+    resolved = tags.resolved(frame.width, frame.height, rgb=source.fmt.is_rgb,
+                             full_range=source.fmt.full_range, warn=False)
+    hdr = is_hdr(resolved) and color.ocio_colorspace is None
+    src_space = ctx.source_for(resolved, color.ocio_colorspace)
+    dsp = display or str(ctx.config.getDefaultDisplay())
+    vw = view or ctx.default_view(src_space, dsp, hdr=hdr)
+
+    def show(f: Any) -> NDArray[np.uint8]:
+        return frame_to_display(f, chroma_location=source.chroma_location, context=ctx,
+                                colorspace=color.ocio_colorspace, display=dsp, view=vw)
+
+    after = show(frame)
+    if warped is None:
+        before = after
+    elif before is None and with_before:
+        before = show(original)
     return {"before": before, "after": after, "tf": tf, "grid": None, "still": False,
             "pts": original.pts, "time": t, "hdr": hdr, "space": src_space, "display": dsp,
             "view": vw, "color": summary_color}

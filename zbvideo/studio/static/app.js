@@ -1,0 +1,423 @@
+// zbvideo studio: the page. No build step, no dependency; every picture and curve
+// comes from the server (the library), the page only draws and sends settings.
+"use strict";
+
+const $ = (id) => document.getElementById(id);
+const S = {                 // the page's settings
+  info: null, frame: 0, lambda: 0.5, useMu: false, mu: 0.5, dirs: [], framing: "",
+  interp: "", layout: "beside", fullres: false, heat: "", grid: false, plan: false,
+  keys: [], selected: -1, smoothing: 0, ring: null, curve: null,
+};
+let reqN = 0;
+
+// -- requests -------------------------------------------------------------------------------
+function status(text, error) {
+  const s = $("status");
+  s.textContent = text;
+  s.className = error ? "error" : "";
+}
+
+async function api(path, body) {
+  const opt = body === undefined ? {} : {
+    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) };
+  const r = await fetch(path, opt);
+  const data = await r.json();
+  if (!r.ok) throw new Error(data.error || r.statusText);
+  return data;
+}
+
+function frameTime(n) {       // exact seconds of frame n, as "num/den" text
+  const rate = S.info.rate;
+  return rate ? `${n * rate[1]}/${rate[0]}` : "0";
+}
+function seconds(n) {
+  const rate = S.info.rate;
+  return rate ? n * rate[1] / rate[0] : 0;
+}
+function frameOf(t) {
+  const rate = S.info.rate;
+  return rate ? Math.round(t * rate[0] / rate[1]) : 0;
+}
+
+function lambdaParams() {    // the λ of the view: keys, μ, directions or one λ
+  const p = {};
+  if (S.keys.length) {
+    p.keys = JSON.stringify(S.keys);
+    if (S.smoothing > 0) p.smoothing = String(S.smoothing);
+  } else if (S.useMu) {
+    p.mu = S.mu.toFixed(2);
+  } else if (S.dirs.length) {
+    p.lambda_at = S.dirs.map(([d, l]) => `${+d.toFixed(1)}:${l.toFixed(2)}`).join(",");
+  } else {
+    p.lambda = S.lambda.toFixed(2);
+  }
+  if (S.framing) p.framing = S.framing;
+  if (S.interp) p.interp = S.interp;
+  return p;
+}
+
+function displaySize() {     // the corrected picture at the page's size (its aspect kept)
+  const w0 = S.info.width, h0 = S.info.height;
+  const box = $("corrBox").clientWidth || 640;
+  const w = Math.max(16, Math.min(w0, Math.round(box * (window.devicePixelRatio || 1))));
+  return `${w}x${Math.max(16, Math.round(w * h0 / w0))}`;
+}
+
+function frameUrl(original) {
+  const p = { t: frameTime(S.frame) };
+  if (!S.fullres) p.size = displaySize();
+  if (original) {
+    p.original = "1";
+  } else {
+    Object.assign(p, lambdaParams());
+    if (S.heat) p.overlay = S.heat;
+  }
+  return "/api/frame?" + new URLSearchParams(p).toString();
+}
+
+// One request in flight per picture; the latest settings win.
+function loader(img) {
+  let want = null, busy = false;
+  img.addEventListener("load", () => {
+    busy = false; img.dataset.loaded = img.src;
+    if (img.id === "corrected") drawGrid();
+    if (img.id === "original") drawPlan();
+    if (want && want !== img.getAttribute("src")) go();
+    else status(`frame ${S.frame} (${seconds(S.frame).toFixed(3)} s)`);
+  });
+  img.addEventListener("error", async () => {
+    busy = false;
+    try { await api(img.getAttribute("src")); } catch (e) { status(e.message, true); }
+    if (want && want !== img.getAttribute("src")) go();
+  });
+  function go() {
+    if (busy || !want) return;
+    if (want === img.getAttribute("src") && img.dataset.loaded === img.src) return;
+    busy = true; img.dataset.loaded = "";
+    img.setAttribute("src", want);
+  }
+  return (url) => { want = url; go(); };
+}
+let loadCorrected, loadOriginal;
+
+let curveTimer = null;
+function refresh() {
+  loadCorrected(frameUrl(false));
+  if (S.layout !== "corrected") loadOriginal(frameUrl(true));
+  clearTimeout(curveTimer);
+  curveTimer = setTimeout(updateCurves, 30);
+  showKeyInfo();
+  drawDial(); drawTimeline();
+}
+
+async function updateCurves() {
+  const body = Object.assign({ t: frameTime(S.frame) }, lambdaParams());
+  if (body.keys) body.keys = S.keys;
+  try {
+    const c = await api("/api/curves", body);
+    S.ring = c.ring; S.curve = c.curve;
+    $("command").textContent = c.command;
+    $("lambdaInEffect").textContent = `λ in effect: ${c.lambda}`;
+    drawDial(); drawTimeline();
+  } catch (e) { status(e.message, true); }
+}
+
+// -- the λ dial -----------------------------------------------------------------------------
+const DIAL = { r0: 22, r1: 108 };
+function dialXY(deg, lam) {
+  const c = $("dial").width / 2, r = DIAL.r0 + lam * (DIAL.r1 - DIAL.r0), a = deg * Math.PI / 180;
+  return [c + r * Math.cos(a), c - r * Math.sin(a)];
+}
+function dialAt(x, y) {       // canvas point → [degrees, λ]
+  const c = $("dial").width / 2, dx = x - c, dy = c - y;
+  const deg = ((Math.atan2(dy, dx) * 180 / Math.PI) + 360) % 360;
+  const lam = Math.min(1, Math.max(0, (Math.hypot(dx, dy) - DIAL.r0) / (DIAL.r1 - DIAL.r0)));
+  return [Math.round(deg * 10) / 10, Math.round(lam * 100) / 100];
+}
+function editedDirs() { return S.selected >= 0 ? S.keys[S.selected].directions : S.dirs; }
+function setDirs(d) {
+  d.sort((a, b) => a[0] - b[0]);
+  if (S.selected >= 0) S.keys[S.selected].directions = d; else S.dirs = d;
+}
+
+function drawDial() {
+  const cv = $("dial"), g = cv.getContext("2d"), c = cv.width / 2;
+  g.clearRect(0, 0, cv.width, cv.height);
+  g.strokeStyle = "#555";
+  for (const l of [0, 0.5, 1]) {
+    g.beginPath(); g.arc(c, c, DIAL.r0 + l * (DIAL.r1 - DIAL.r0), 0, 2 * Math.PI); g.stroke();
+  }
+  g.fillStyle = "#888"; g.font = "10px sans-serif";
+  g.fillText("0°", cv.width - 16, c - 3); g.fillText("90°", c + 3, 10);
+  g.fillText("λ=1", c + 2, c - DIAL.r1 + 12);
+  if (S.ring) {             // λ(φ) as the library interpolates it
+    g.strokeStyle = "#6cf"; g.lineWidth = 2; g.beginPath();
+    S.ring.forEach((l, i) => {
+      const [x, y] = dialXY(i * 360 / S.ring.length, l);
+      if (i) g.lineTo(x, y); else g.moveTo(x, y);
+    });
+    g.closePath(); g.stroke(); g.lineWidth = 1;
+  }
+  for (const [d, l] of editedDirs()) {
+    const [x, y] = dialXY(d, l);
+    g.fillStyle = "#fc6"; g.beginPath(); g.arc(x, y, 6, 0, 2 * Math.PI); g.fill();
+  }
+}
+
+function dialEvents() {
+  const cv = $("dial");
+  let drag = -1;
+  const pos = (e) => { const r = cv.getBoundingClientRect(); return [e.clientX - r.left, e.clientY - r.top]; };
+  const near = (x, y) => editedDirs().findIndex(([d, l]) => {
+    const [px, py] = dialXY(d, l); return Math.hypot(px - x, py - y) < 9; });
+  cv.addEventListener("pointerdown", (e) => {
+    const [x, y] = pos(e); drag = near(x, y);
+    if (drag >= 0) cv.setPointerCapture(e.pointerId);
+  });
+  cv.addEventListener("pointermove", (e) => {
+    if (drag < 0) return;
+    const d = editedDirs().slice(); d[drag] = dialAt(...pos(e));
+    const moved = d[drag]; setDirs(d); drag = editedDirs().indexOf(moved);
+    drawDial();
+  });
+  cv.addEventListener("pointerup", () => { if (drag >= 0) { drag = -1; refresh(); } });
+  cv.addEventListener("dblclick", (e) => {
+    const [x, y] = pos(e), i = near(x, y), d = editedDirs().slice();
+    if (i >= 0) d.splice(i, 1);
+    else {
+      const p = dialAt(x, y);
+      if (d.some(([a]) => a === p[0])) return;
+      d.push(p);
+    }
+    setDirs(d); refresh();
+  });
+  $("clearDirs").addEventListener("click", () => { setDirs([]); refresh(); });
+}
+
+// -- the timeline ---------------------------------------------------------------------------
+function tlEnd() {
+  const d = S.info.duration || 0;
+  return Math.max(d, ...S.keys.map((k) => k.time), 1e-3);
+}
+function tlXY(t, l) {
+  const cv = $("timeline"), pad = 10;
+  return [pad + (t / tlEnd()) * (cv.width - 2 * pad), cv.height - pad - l * (cv.height - 2 * pad)];
+}
+function tlAt(x, y) {
+  const cv = $("timeline"), pad = 10;
+  const t = Math.min(tlEnd(), Math.max(0, (x - pad) / (cv.width - 2 * pad) * tlEnd()));
+  const l = Math.min(1, Math.max(0, (cv.height - pad - y) / (cv.height - 2 * pad)));
+  return [t, Math.round(l * 100) / 100];
+}
+const COLORS = ["#6cf", "#fc6", "#9e6", "#f8a", "#c9f", "#fa6", "#6fc", "#ccc"];
+
+function drawTimeline() {
+  const cv = $("timeline"), g = cv.getContext("2d");
+  cv.width = cv.clientWidth || 600;
+  g.clearRect(0, 0, cv.width, cv.height);
+  g.strokeStyle = "#444";
+  for (const l of [0, 0.5, 1]) {
+    const [, y] = tlXY(0, l); g.beginPath(); g.moveTo(0, y); g.lineTo(cv.width, y); g.stroke();
+  }
+  if (S.curve && S.keys.length) {        // λ(t) as the pipeline interpolates it
+    const c = S.curve, n = Math.max(1, c.values[0].length);
+    for (let j = 0; j < n; j++) {
+      g.strokeStyle = COLORS[j % COLORS.length]; g.beginPath();
+      c.times.forEach((t, i) => {
+        const [x, y] = tlXY(t, c.values[i][j]); if (i) g.lineTo(x, y); else g.moveTo(x, y);
+      });
+      g.stroke();
+    }
+    g.fillStyle = "#aaa"; g.font = "10px sans-serif";
+    g.fillText(c.directions.length ? "λ(t) at " + c.directions.map((d) => d + "°").join(", ")
+      : "λ(t)", 14, 12);
+  }
+  const [px] = tlXY(seconds(S.frame), 0);
+  g.strokeStyle = "#f55"; g.beginPath(); g.moveTo(px, 0); g.lineTo(px, cv.height); g.stroke();
+  S.keys.forEach((k, i) => {
+    const [x, y] = tlXY(k.time, k.lambda);
+    g.fillStyle = i === S.selected ? "#fff" : "#fc6";
+    g.beginPath(); g.arc(x, y, 6, 0, 2 * Math.PI); g.fill();
+    if (k.directions.length) { g.strokeStyle = "#6cf"; g.stroke(); }
+  });
+}
+
+function select(i) {
+  S.selected = i;
+  $("delKey").disabled = i < 0;
+  if (i >= 0) {
+    const k = S.keys[i];
+    S.frame = frameOf(k.time); S.lambda = k.lambda;
+    syncControls();
+  }
+}
+
+function timelineEvents() {
+  const cv = $("timeline");
+  let drag = -1;
+  const pos = (e) => { const r = cv.getBoundingClientRect(); return [e.clientX - r.left, e.clientY - r.top]; };
+  cv.addEventListener("pointerdown", (e) => {
+    const [x, y] = pos(e);
+    drag = S.keys.findIndex((k) => { const [kx, ky] = tlXY(k.time, k.lambda); return Math.hypot(kx - x, ky - y) < 9; });
+    if (drag >= 0) { cv.setPointerCapture(e.pointerId); select(drag); }
+    else { select(-1); S.frame = frameOf(tlAt(x, y)[0]); syncControls(); }
+    refresh();
+  });
+  cv.addEventListener("pointermove", (e) => {
+    if (drag < 0) return;
+    const [t, l] = tlAt(...pos(e));
+    const f = frameOf(t), tt = Math.round(seconds(f) * 1e6) / 1e6;
+    if (S.keys.some((k, j) => j !== drag && k.time === tt)) return;
+    S.keys[drag].time = tt; S.keys[drag].lambda = l; S.frame = f; S.lambda = l;
+    syncControls(); drawTimeline();
+  });
+  cv.addEventListener("pointerup", () => { if (drag >= 0) { drag = -1; sortKeys(); refresh(); } });
+  $("addKey").addEventListener("click", () => {
+    const t = Math.round(seconds(S.frame) * 1e6) / 1e6;
+    const i = S.keys.findIndex((k) => k.time === t);
+    const key = { time: t, lambda: S.lambda, directions: editedDirs().map((d) => d.slice()) };
+    if (i >= 0) S.keys[i] = key; else S.keys.push(key);
+    sortKeys(key); refresh();
+  });
+  $("delKey").addEventListener("click", () => {
+    if (S.selected < 0) return;
+    S.keys.splice(S.selected, 1); select(-1); refresh();
+  });
+  $("smoothing").addEventListener("change", (e) => {
+    S.smoothing = Math.max(0, +e.target.value || 0); refresh();
+  });
+}
+function sortKeys(keep) {
+  const k = keep || S.keys[S.selected];
+  S.keys.sort((a, b) => a.time - b.time);
+  select(k ? S.keys.indexOf(k) : -1);
+}
+function showKeyInfo() {
+  const n = S.keys.length;
+  $("keyInfo").textContent = !n ? "no keys: one λ for the clip" :
+    S.selected >= 0 ? `key ${S.selected + 1} of ${n} at ${S.keys[S.selected].time} s (editing)` :
+      `${n} keys; the frame shows λ(t)`;
+}
+
+// -- overlays -------------------------------------------------------------------------------
+function fitCanvas(cv, img) {
+  cv.width = img.clientWidth; cv.height = img.clientHeight;
+  cv.style.width = img.clientWidth + "px"; cv.style.height = img.clientHeight + "px";
+}
+function drawGrid() {
+  const cv = $("gridCanvas"), img = $("corrected");
+  fitCanvas(cv, img);
+  const g = cv.getContext("2d");
+  g.clearRect(0, 0, cv.width, cv.height);
+  if (!S.grid) return;
+  g.lineWidth = 1;
+  for (let i = 1; i < 12; i++) {
+    for (const [col, off] of [["rgba(0,0,0,.6)", 1], ["rgba(255,255,255,.8)", 0]]) {
+      g.strokeStyle = col; g.beginPath();
+      const x = i * cv.width / 12 + off; g.moveTo(x, 0); g.lineTo(x, cv.height);
+      if (i < 8) { const y = i * cv.height / 8 + off; g.moveTo(0, y); g.lineTo(cv.width, y); }
+      g.stroke();
+    }
+  }
+}
+let planItems = [];
+async function loadPlan() {
+  planItems = [];
+  if (!S.plan) { $("planMsg").textContent = ""; drawPlan(); return; }
+  try {
+    const p = await api("/api/plan?" + new URLSearchParams({ t: frameTime(S.frame) }));
+    planItems = p.items; $("planMsg").textContent = p.message;
+  } catch (e) { $("planMsg").textContent = e.message; }
+  drawPlan();
+}
+function drawPlan() {
+  const cv = $("planCanvas"), img = $("original");
+  fitCanvas(cv, img);
+  const g = cv.getContext("2d"), sx = cv.width / S.info.width, sy = cv.height / S.info.height;
+  g.clearRect(0, 0, cv.width, cv.height);
+  g.strokeStyle = "#0f0"; g.fillStyle = "#0f0"; g.lineWidth = 2; g.font = "11px sans-serif";
+  for (const it of planItems) {
+    const p = it.points.map(([x, y]) => [x * sx, y * sy]);
+    g.beginPath();
+    if (it.kind === "box" && p.length >= 2) g.rect(p[0][0], p[0][1], p[1][0] - p[0][0], p[1][1] - p[0][1]);
+    else if (it.kind === "point") p.forEach(([x, y]) => { g.moveTo(x + 3, y); g.arc(x, y, 3, 0, 2 * Math.PI); });
+    else p.forEach(([x, y], i) => (i ? g.lineTo(x, y) : g.moveTo(x, y)));
+    g.stroke();
+    if (it.label) g.fillText(it.label, p[0][0] + 3, p[0][1] - 3);
+  }
+}
+
+// -- controls -------------------------------------------------------------------------------
+function syncControls() {
+  $("frame").value = S.frame; $("frameNum").value = S.frame;
+  $("time").textContent = `${seconds(S.frame).toFixed(3)} s`;
+  $("lambda").value = S.lambda; $("lambdaOut").textContent = S.lambda.toFixed(2);
+  $("lambda").disabled = S.useMu && !S.keys.length;
+  $("mu").disabled = !S.useMu; $("muOut").textContent = S.mu.toFixed(2);
+  $("stage").className = S.layout;
+}
+
+function setupControls() {
+  const i = S.info;
+  $("clip").textContent = `${i.input} — ${i.width}×${i.height}, ${i.frames} frames`;
+  $("frame").max = Math.max(0, i.frames - 1); $("frameNum").max = Math.max(0, i.frames - 1);
+  for (const [id, vals, cur] of [["framing", i.framings, i.framing], ["interp", i.interps, i.interp]]) {
+    const sel = $(id);
+    for (const v of vals) { const o = document.createElement("option"); o.value = o.textContent = v; sel.append(o); }
+    sel.value = cur;
+  }
+  S.framing = i.framing; S.interp = i.interp;
+  if (i.lambda !== null) S.lambda = i.lambda;
+  S.dirs = i.directions || [];
+  if (i.mu !== null && i.mu !== undefined) { S.useMu = true; S.mu = i.mu; $("useMu").checked = true; }
+  S.keys = i.keys.map((k) => ({ time: k.time, lambda: k.lambda, directions: k.directions }));
+  S.smoothing = i.smoothing; $("smoothing").value = i.smoothing;
+  S.frame = Math.floor((i.frames || 1) / 2);
+  $("saveTarget").textContent = i.save ? `→ ${i.save}` : "(start with --save FILE to save)";
+  $("save").disabled = !i.save;
+  $("planOn").disabled = !i.plan;
+  if (!i.plan) $("planMsg").textContent = "start with --plan for the plan's detections";
+
+  const onFrame = (v) => { S.frame = Math.max(0, Math.min(+$("frame").max, v | 0)); select(-1); syncControls(); refresh(); loadPlan(); };
+  $("frame").addEventListener("input", (e) => onFrame(+e.target.value));
+  $("frameNum").addEventListener("change", (e) => onFrame(+e.target.value));
+  $("lambda").addEventListener("input", (e) => {
+    S.lambda = +e.target.value;
+    if (S.selected >= 0) S.keys[S.selected].lambda = S.lambda;
+    syncControls(); refresh();
+  });
+  $("useMu").addEventListener("change", (e) => { S.useMu = e.target.checked; syncControls(); refresh(); });
+  $("mu").addEventListener("input", (e) => { S.mu = +e.target.value; syncControls(); refresh(); });
+  $("framing").addEventListener("change", (e) => { S.framing = e.target.value; refresh(); });
+  $("interp").addEventListener("change", (e) => { S.interp = e.target.value; refresh(); });
+  $("layout").addEventListener("change", (e) => { S.layout = e.target.value; syncControls(); refresh(); });
+  $("fullres").addEventListener("change", (e) => { S.fullres = e.target.checked; refresh(); });
+  $("heat").addEventListener("change", (e) => { S.heat = e.target.value; refresh(); });
+  $("gridLines").addEventListener("change", (e) => { S.grid = e.target.checked; drawGrid(); });
+  $("planOn").addEventListener("change", (e) => { S.plan = e.target.checked; loadPlan(); });
+  $("split").addEventListener("input", (e) => {
+    $("origBox").style.clipPath = `inset(0 ${100 - e.target.value}% 0 0)`;
+  });
+  $("save").addEventListener("click", async () => {
+    try {
+      const r = await api("/api/save", { keys: S.keys, smoothing: S.smoothing });
+      status(`saved ${r.keys} keys to ${r.saved}`);
+      $("save").dataset.saved = r.saved;
+    } catch (e) { status(e.message, true); }
+  });
+  $("copy").addEventListener("click", () => {
+    const t = $("command").textContent;
+    if (navigator.clipboard) navigator.clipboard.writeText(t).then(() => status("copied"), () => {});
+  });
+  window.addEventListener("resize", () => { drawTimeline(); refresh(); });
+}
+
+async function main() {
+  if (location.search.includes("token=")) history.replaceState(null, "", "/");  // keep it out of sight
+  loadCorrected = loader($("corrected"));
+  loadOriginal = loader($("original"));
+  try { S.info = await api("/api/info"); } catch (e) { status(e.message, true); return; }
+  setupControls(); dialEvents(); timelineEvents(); syncControls(); refresh();
+  document.body.dataset.ready = "1";
+}
+main();
