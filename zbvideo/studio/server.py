@@ -70,7 +70,7 @@ _PARAMS = {
 _BODY_KEYS = {"/api/curves": frozenset(_VIEW_PARAMS), "/api/save": frozenset({"keys",
                                                                              "smoothing"})}
 
-_CSP = ("default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob:; "
+_CSP = ("default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
         "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'")
 
 

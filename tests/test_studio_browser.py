@@ -1,0 +1,186 @@
+"""The studio page in a real browser: Debian's headless Chromium driven by Selenium.
+
+Loads the page through the printed URL, drags the λ slider with real pointer
+actions, fetches the image the page then shows and compares it byte for byte with
+``zbvideo preview`` of the same settings; then sets two keys and a direction
+through the page (scrubber, slider, dial), saves, and checks the file reads back
+as those keys and ``zbvideo correct --keyframes`` accepts it.
+
+Needs ``chromium`` and ``chromium-driver`` (``apt-get install chromium
+chromium-driver``, as .ci/run does) and the ``selenium`` package; the driver is
+given explicitly, so Selenium downloads nothing. ``tests/_studio_shot.py`` uses
+the same set-up for the README's screenshot.
+"""
+
+from __future__ import annotations
+
+import http.client
+import io
+import shutil
+import threading
+from collections.abc import Iterator
+from fractions import Fraction
+from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
+
+import pytest
+from media import make_clip
+
+from zbvideo.keyframes import Keyframes
+from zbvideo.studio import make_server, open_studio
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMEDRIVER = "/usr/bin/chromedriver"
+
+webdriver = pytest.importorskip("selenium.webdriver")
+if not (Path(CHROMEDRIVER).exists() and Path(CHROMIUM).exists()):
+    pytest.skip("needs Debian's chromium and chromium-driver (see .ci/run)",
+                allow_module_level=True)
+
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+HFOV = "120"
+
+
+def chrome(tmp: Path, width: int = 1400, height: int = 900) -> webdriver.Chrome:
+    """Headless Chromium from the system, with nothing fetched from the network."""
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for a in ("--headless=new", "--no-sandbox", "--disable-gpu",
+              "--disable-background-networking", "--disable-component-update",
+              "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
+              f"--user-data-dir={tmp}", f"--window-size={width},{height}"):
+        opts.add_argument(a)
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    p = tmp_path_factory.mktemp("studio_browser") / "clip.mp4"
+    make_clip(p, size=(320, 180), n_frames=24, rate=24, gop=6, pattern="color_edges")
+    return p
+
+
+@pytest.fixture()
+def page(clip: Path, tmp_path: Path) -> Iterator[tuple[object, object, Path, io.StringIO]]:
+    save = tmp_path / "keys.toml"
+    session = open_studio(clip, {"hfov": float(HFOV)}, save=save, flags=["--hfov", HFOV])
+    log = io.StringIO()
+    server = make_server(session, "127.0.0.1", 0, log=log)
+    th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},
+                          daemon=True)
+    th.start()
+    driver = chrome(tmp_path / "chrome")
+    try:
+        driver.get(server.url)
+        WebDriverWait(driver, 60).until(
+            lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+        shown(driver)
+        yield driver, server, save, log
+    finally:
+        driver.quit()
+        server.shutdown()
+        server.server_close()
+        session.close()
+        th.join(5)
+
+
+def shown(driver: object) -> str:
+    """Wait until the corrected picture shows the latest request; returns its URL."""
+    def done(d: object) -> str | bool:
+        img = d.find_element(By.ID, "corrected")
+        src = img.get_attribute("src")
+        ok = d.execute_script("const i = arguments[0]; return i.complete && "
+                              "i.naturalWidth > 0 && i.dataset.loaded === i.src;", img)
+        return src if ok else False
+    return WebDriverWait(driver, 60, poll_frequency=0.1).until(done)
+
+
+def fetch(server: object, url: str) -> bytes:
+    """The bytes behind a URL of the page (same server, the page's token)."""
+    parts = urlsplit(url)
+    conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=60)
+    conn.request("GET", f"{parts.path}?{parts.query}", headers={"X-Studio-Token": server.token})
+    r = conn.getresponse()
+    assert r.status == 200
+    return r.read()
+
+
+def drag_slider(driver: object, elem_id: str, fraction: float) -> None:
+    """Press on the slider's left end and drag to ``fraction`` of its width (real pointer)."""
+    el = driver.find_element(By.ID, elem_id)
+    w = el.size["width"]
+    ActionChains(driver).move_to_element_with_offset(el, -w // 2 + 2, 0).click_and_hold() \
+        .move_by_offset(int((w - 4) * fraction * 0.5), 0) \
+        .move_by_offset(int((w - 4) * fraction * 0.5), 0).release().perform()
+
+
+def test_dragged_lambda_frame_is_zbvideo_preview(page, clip: Path, tmp_path: Path,
+                                                 run_cli) -> None:
+    driver, server, _, log = page
+    before = driver.find_element(By.ID, "corrected").get_attribute("src")
+    drag_slider(driver, "lambda", 0.8)
+    lam = driver.find_element(By.ID, "lambda").get_attribute("value")
+    assert 0.6 <= float(lam) <= 0.95  # the drag moved it from the start (0)
+    src = shown(driver)
+    assert src != before
+    q = {k: v[0] for k, v in parse_qs(urlsplit(src).query).items()}
+    assert float(q["lambda"]) == float(lam)
+    png = fetch(server, src)
+    out = tmp_path / "preview.png"
+    r = run_cli("preview", clip, "-o", out, "--hfov", HFOV, "--lambda", q["lambda"],
+                "--time", q["t"], "--size", q["size"], "--framing", q["framing"],
+                "--interp", q["interp"])
+    assert r.returncode == 0, r.stderr
+    assert out.read_bytes() == png
+    # And the page really displays that picture (its decoded size is the request's).
+    w, h = driver.execute_script("const i = document.getElementById('corrected');"
+                                 "return [i.naturalWidth, i.naturalHeight];")
+    assert f"{w}x{h}" == q["size"]
+    assert "refused" not in log.getvalue()
+
+
+def test_two_keys_and_a_direction_saved(page, clip: Path, run_cli) -> None:
+    driver, _, save, log = page
+    frame_num = driver.find_element(By.ID, "frameNum")
+
+    def go_to(n: int) -> None:
+        frame_num.clear()
+        frame_num.send_keys(str(n))
+        driver.execute_script("arguments[0].dispatchEvent(new Event('change'))", frame_num)
+
+    go_to(3)
+    drag_slider(driver, "lambda", 0.25)
+    lam1 = float(driver.find_element(By.ID, "lambda").get_attribute("value"))
+    driver.find_element(By.ID, "addKey").click()
+    go_to(18)
+    drag_slider(driver, "lambda", 0.9)
+    lam2 = float(driver.find_element(By.ID, "lambda").get_attribute("value"))
+    # A direction: double-click on the dial, straight up (90°) from the centre at λ = 0.5.
+    dial = driver.find_element(By.ID, "dial")
+    r0, r1 = 22, 108
+    ActionChains(driver).move_to_element_with_offset(dial, 0, -(r0 + (r1 - r0) * 0.5)) \
+        .double_click().perform()
+    dirs = driver.execute_script("return S.dirs")
+    assert len(dirs) == 1
+    deg, dlam = dirs[0]
+    assert abs(deg - 90) <= 2 and abs(dlam - 0.5) <= 0.03
+    driver.find_element(By.ID, "addKey").click()
+    keys = driver.execute_script("return S.keys")
+    assert len(keys) == 2
+    shown(driver)
+    driver.find_element(By.ID, "save").click()
+    WebDriverWait(driver, 30).until(
+        lambda d: d.find_element(By.ID, "save").get_attribute("data-saved"))
+    kf = Keyframes.load(save)
+    got = [(k.time, k.lam, k.directions) for k in kf.keys]
+    assert got == [(Fraction(str(round(3 / 24, 6))), lam1, ()),
+                   (Fraction(str(round(18 / 24, 6))), lam2, ((float(deg), float(dlam)),))]
+    cmd = driver.find_element(By.ID, "command").text
+    assert "--keyframes" in cmd and str(save) in cmd
+    r = run_cli("correct", clip, "--null", "--quiet", "--hfov", HFOV, "--keyframes", save)
+    assert r.returncode == 0, r.stderr
+    assert "refused" not in log.getvalue()
