@@ -8,15 +8,14 @@ as those keys and ``zbvideo correct --keyframes`` accepts it.
 
 Needs ``chromium`` and ``chromium-driver`` (``apt-get install chromium
 chromium-driver``, as .ci/run does) and the ``selenium`` package; the driver is
-given explicitly, so Selenium downloads nothing. ``tests/_studio_shot.py`` uses
-the same set-up for the README's screenshot.
+given explicitly, so Selenium downloads nothing (tests/browser.py). tests/studio_shot.py
+uses the same set-up for the README's screenshot.
 """
 
 from __future__ import annotations
 
 import http.client
 import io
-import shutil
 import threading
 from collections.abc import Iterator
 from fractions import Fraction
@@ -24,37 +23,21 @@ from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
 import pytest
+from browser import chrome, have_browser
 from media import make_clip
 
 from zbvideo.keyframes import Keyframes
 from zbvideo.studio import make_server, open_studio
 
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-CHROMEDRIVER = "/usr/bin/chromedriver"
-
-webdriver = pytest.importorskip("selenium.webdriver")
-if not (Path(CHROMEDRIVER).exists() and Path(CHROMIUM).exists()):
-    pytest.skip("needs Debian's chromium and chromium-driver (see .ci/run)",
+if not have_browser():
+    pytest.skip("needs Debian's chromium and chromium-driver and selenium (see .ci/run)",
                 allow_module_level=True)
 
-from selenium.webdriver.chrome.service import Service  # noqa: E402
-from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
-from selenium.webdriver.common.by import By  # noqa: E402
-from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+from selenium.webdriver.common.action_chains import ActionChains
+from selenium.webdriver.common.by import By
+from selenium.webdriver.support.ui import WebDriverWait
 
 HFOV = "120"
-
-
-def chrome(tmp: Path, width: int = 1400, height: int = 900) -> webdriver.Chrome:
-    """Headless Chromium from the system, with nothing fetched from the network."""
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu",
-              "--disable-background-networking", "--disable-component-update",
-              "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
-              f"--user-data-dir={tmp}", f"--window-size={width},{height}"):
-        opts.add_argument(a)
-    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=opts)
 
 
 @pytest.fixture(scope="module")

@@ -19,6 +19,7 @@ the keys themselves (then the frame shows the track's λ at its time, as
 from __future__ import annotations
 
 import math
+import os
 import shlex
 import tempfile
 import threading
@@ -254,7 +255,11 @@ class StudioSession:
         self.lock = threading.Lock()
         self._frames = _Lru(frames_cached)
         self._warpers = _Lru(warpers_cached)
-        self._tmp = tempfile.TemporaryDirectory(prefix="zbvideo-studio-")
+        # The PNG goes through preview's own writer; in memory (tmpfs) where there is one.
+        shm = Path("/dev/shm")
+        self._tmp = tempfile.TemporaryDirectory(
+            prefix="zbvideo-studio-", dir=shm if shm.is_dir() and os.access(shm, os.W_OK)
+            else None)
         try:
             self.duration = self._duration()
             self.keys = tuple(keys)
