@@ -10,13 +10,18 @@ page's display size:
 * scrub: a new time every request at a fixed λ (a seek and decode each time,
   the grid from the cache), as while dragging the scrubber.
 
+Each change is timed as the page shows it: the new frame as a quick JPEG (what the
+page displays while a control moves), then the exact PNG of the same settings (from
+the picture the server kept), and, separately, a PNG for new settings with nothing
+kept (the cost when the JPEG step is skipped).
+
 Prints the median, 90th percentile and largest wall time of each, for each
-display size, the median CPU time of the process per request (all threads; less
+display size, the median CPU time of the process per new frame (all threads; less
 sensitive to other work on the machine, but the work runs partly in parallel, so
 it can exceed the wall time), and the machine's load average (the wall times rise
 with other work on the CPUs).
-The issue's budgets: λ change ≤ 150 ms, scrub ≤ 250 ms. The browser's PNG
-decode and paint (a few ms at these sizes) are not included. Run from the
+The issue's budgets (for the new frame): λ change ≤ 150 ms, scrub ≤ 250 ms. The
+browser's decode and paint (a few ms at these sizes) are not included. Run from the
 repository root::
 
     .venv/bin/python benchmarks/studio_bench.py
@@ -95,22 +100,33 @@ def main(argv: list[str] | None = None) -> int:
             for size in args.sizes.split(","):
                 base = {"size": size, "t": "1"}
                 _get(server.port, server.token, {**base, "lambda": "0.5"})  # warm up
-                lam: list[float] = []
-                lam_cpu: list[float] = []
-                for i in range(args.repeat):
-                    q = {**base, "lambda": f"{0.2 + 0.6 * i / max(1, args.repeat - 1):.3f}"}
-                    lam.append(_get(server.port, server.token, q, lam_cpu))
-                scrub: list[float] = []
-                scrub_cpu: list[float] = []
-                for i in range(args.repeat):
-                    n = (7 + 29 * i) % args.frames  # a new frame, forward and back
-                    q = {"size": size, "lambda": "0.5", "t": f"{n}/24"}
-                    scrub.append(_get(server.port, server.token, q, scrub_cpu))
-                ok &= statistics.median(lam) <= 0.150 and statistics.median(scrub) <= 0.250
-                print(f"{size:>10}  λ change: {_stats(lam)}   CPU median "
-                      f"{statistics.median(lam_cpu) * 1000:6.1f} ms")
-                print(f"{'':>10}  scrub:    {_stats(scrub)}   CPU median "
-                      f"{statistics.median(scrub_cpu) * 1000:6.1f} ms")
+                res: dict[str, dict[str, list[float]]] = {}
+                for kind in ("λ change", "scrub"):
+                    r = res[kind] = {"jpeg": [], "png": [], "cpu": [], "fresh png": []}
+                    for i in range(args.repeat):
+                        if kind == "λ change":
+                            lam = 0.2 + 0.6 * i / max(1, args.repeat - 1)
+                            q = {**base, "lambda": f"{lam:.3f}"}
+                            q2 = {**base, "lambda": f"{lam + 0.01:.3f}"}
+                        else:
+                            n = (7 + 29 * i) % args.frames  # a new frame, forward and back
+                            m = (n + 13) % args.frames
+                            q = {"size": size, "lambda": "0.5", "t": f"{n}/24"}
+                            q2 = {"size": size, "lambda": "0.5", "t": f"{m}/24"}
+                        # As the page: the quick JPEG while moving, then the exact PNG.
+                        r["jpeg"].append(_get(server.port, server.token, {**q, "fmt": "jpeg"},
+                                              r["cpu"]))
+                        r["png"].append(_get(server.port, server.token, q))
+                        # A PNG with nothing kept (a settings change straight to the PNG).
+                        r["fresh png"].append(_get(server.port, server.token, q2))
+                budget = {"λ change": 0.150, "scrub": 0.250}
+                for kind, r in res.items():
+                    ok &= statistics.median(r["jpeg"]) <= budget[kind]
+                    label = f"{size:>10}" if kind == "λ change" else " " * 10
+                    print(f"{label}  {kind:<9} new frame (JPEG): {_stats(r['jpeg'])}   CPU "
+                          f"median {statistics.median(r['cpu']) * 1000:6.1f} ms")
+                    print(f"{'':>10}  {'':<9} then its PNG:      {_stats(r['png'])}")
+                    print(f"{'':>10}  {'':<9} PNG from scratch:  {_stats(r['fresh png'])}")
             print(f"load average after {os.getloadavg()[0]:.2f}")
         finally:
             server.shutdown()

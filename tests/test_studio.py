@@ -221,6 +221,22 @@ def test_frame_is_byte_identical_to_zbvideo_preview(studio, clip: Path, tmp_path
     assert request(server, "GET", frame_query(**flags))[1] == png
 
 
+def test_quick_jpeg_is_the_same_picture(studio) -> None:
+    """fmt=jpeg encodes the picture the PNG holds (to JPEG's rounding), then the PNG is kept."""
+    import cv2
+
+    server, _, _ = studio
+    q = {"t": "9/24", "lambda": "0.35", "size": "160x120"}
+    status, jpg = request(server, "GET", frame_query(**q, fmt="jpeg"))
+    assert status == 200 and jpg[:2] == b"\xff\xd8"
+    status, png = request(server, "GET", frame_query(**q))
+    a = cv2.imdecode(np.frombuffer(jpg, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    b = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(int)
+    assert a.shape == b.shape == (120, 160, 3)
+    assert np.abs(a - b).mean() < 3.0  # quality 90: a few code values at edges
+    assert request(server, "GET", frame_query(**q, fmt="gif"))[0] == 400
+
+
 def test_original_is_preview_original(studio, clip: Path, tmp_path: Path, run_cli) -> None:
     server, _, _ = studio
     status, png = request(server, "GET", frame_query(t="5/24", original="1"))

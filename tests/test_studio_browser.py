@@ -72,13 +72,16 @@ def page(clip: Path, tmp_path: Path) -> Iterator[tuple[object, object, Path, io.
 
 
 def shown(driver: object) -> str:
-    """Wait until the corrected picture shows the latest request; returns its URL."""
+    """Wait until the corrected picture shows the exact PNG of the latest settings.
+
+    Returns its URL (while a control moves the page shows a quick JPEG first).
+    """
     def done(d: object) -> str | bool:
         img = d.find_element(By.ID, "corrected")
         src = img.get_attribute("src")
         ok = d.execute_script("const i = arguments[0]; return i.complete && "
                               "i.naturalWidth > 0 && i.dataset.loaded === i.src;", img)
-        return src if ok else False
+        return src if ok and "fmt=jpeg" not in src else False
     return WebDriverWait(driver, 60, poll_frequency=0.1).until(done)
 
 

@@ -16,7 +16,8 @@ GET      ``/``           the page (sets the token cookie)
 GET      ``/app.js``     its script
 GET      ``/app.css``    its style sheet
 GET      ``/api/info``   the clip and the starting settings (JSON)
-GET      ``/api/frame``  one picture (PNG), see :func:`~zbvideo.studio.session.parse_view`
+GET      ``/api/frame``  one picture (PNG; ``fmt=jpeg``: a quick JPEG), see
+                         :func:`~zbvideo.studio.session.parse_view`
 POST     ``/api/curves`` λ(φ) ring, λ(t) curve and the equivalent command (JSON)
 POST     ``/api/save``   the keys, written to ``--save`` (JSON)
 GET      ``/api/plan``   the plan's detections (JSON), with ``--plan``
@@ -62,7 +63,7 @@ _VIEW_PARAMS = frozenset({"t", "lambda", "lambda_at", "mu", "framing", "interp",
 _PARAMS = {
     ("GET", "/"): frozenset(), ("GET", "/app.js"): frozenset(),
     ("GET", "/app.css"): frozenset(), ("GET", "/api/info"): frozenset(),
-    ("GET", "/api/frame"): _VIEW_PARAMS | {"n"}, ("GET", "/api/plan"): frozenset({"t"}),
+    ("GET", "/api/frame"): _VIEW_PARAMS | {"n", "fmt"}, ("GET", "/api/plan"): frozenset({"t"}),
     ("POST", "/api/curves"): frozenset(), ("POST", "/api/save"): frozenset(),
 }
 
@@ -309,11 +310,12 @@ class _Handler(BaseHTTPRequestHandler):
         elif path == "/api/frame":
             keys = _json_param(query.pop("keys", None))
             query.pop("n", None)  # the page's request counter (keeps URLs distinct)
+            fmt = query.pop("fmt", "png")
             view = parse_view(query, keys)
             t0 = time.perf_counter()
-            png, summary = s.session.render(view)
+            data, summary = s.session.render(view, fmt)
             ms = (time.perf_counter() - t0) * 1000.0
-            self._send(200, png, "image/png", {
+            self._send(200, data, f"image/{fmt}", {
                 "X-Render-Ms": f"{ms:.1f}",
                 "X-Frame-Time": "" if summary["time"] is None else repr(summary["time"]),
                 "X-Lambda": "" if summary["correction"] is None else

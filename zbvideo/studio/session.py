@@ -255,6 +255,7 @@ class StudioSession:
         self.lock = threading.Lock()
         self._frames = _Lru(frames_cached)
         self._warpers = _Lru(warpers_cached)
+        self._pictures = _Lru(2)  # the last pictures, for the PNG after a quick JPEG
         # The PNG goes through preview's own writer; in memory (tmpfs) where there is one.
         shm = Path("/dev/shm")
         self._tmp = tempfile.TemporaryDirectory(
@@ -359,13 +360,16 @@ class StudioSession:
         self._frames.put(at, got)
         return got
 
-    def render(self, view: View) -> tuple[bytes, dict[str, Any]]:
-        """The PNG the page shows for a view, and a summary.
+    def render(self, view: View, fmt: str = "png") -> tuple[bytes, dict[str, Any]]:
+        """The picture the page shows for a view (PNG, or a quick JPEG), and a summary.
 
-        The bytes are those of ``zbvideo preview`` with the same settings (``--time``,
-        ``--size``, the λ flags, ``--overlay``); with keys, the frame is corrected
-        with the track's λ at the frame's time. The original (``view.original``)
-        is that of ``zbvideo preview --original``, scaled to ``view.size`` when given.
+        The PNG's bytes are those of ``zbvideo preview`` with the same settings
+        (``--time``, ``--size``, the λ flags, ``--overlay``); with keys, the frame is
+        corrected with the track's λ at the frame's time. The original
+        (``view.original``) is that of ``zbvideo preview --original``, scaled to
+        ``view.size`` when given. ``fmt="jpeg"`` encodes the same picture as a JPEG
+        (quality 90, faster to write), which the page shows while a control is being
+        dragged; the PNG of the same view then comes from the kept picture.
 
         Raises
         ------
@@ -374,35 +378,48 @@ class StudioSession:
         DecodeError
             The frame cannot be decoded.
         """
-        from zbvideo.preview import check_request, compose, show_video, summarize, write_picture
+        from zbvideo.preview import write_picture
 
+        if fmt not in ("png", "jpeg"):
+            raise InvalidArgumentError(f"fmt {fmt!r} is not png or jpeg")
         with self.lock:
-            frame, t, tags = self._decoded(view.at)
-            correction = None
-            if not view.original:
-                lam = None
-                if view.keys:
-                    lam = self.track(view.keys, view.smoothing).field_at(t or Fraction(0))
-                correction = self.correction(view, lam)
-            check_request(correction, at=view.at, overlay=view.overlay)
-            warped = None
-            if correction is not None:
-                warper, tf, summary = self._warper(correction, tags)
-                warped = (warper.warp(frame), tf, summary)
-            r = show_video(self.source, frame, t, tags, warped, self.color, self.ctx,
-                           None, None, with_before=False)
-            rgb, ov = compose(r, correction, overlay=view.overlay)
-            if view.original and view.size is not None and view.size != rgb.shape[1::-1]:
-                import cv2
-
-                # The original is only looked at: shown at the page's size.
-                rgb = cv2.resize(rgb, view.size, interpolation=cv2.INTER_AREA)
-            out = Path(self._tmp.name) / "frame.png"
-            write_picture(out, rgb, overwrite=True)
+            hit = self._pictures.get(view)
+            if hit is None:
+                hit = self._picture(view)
+                self._pictures.put(view, hit)
+            rgb, summary = hit
+            out = Path(self._tmp.name) / ("frame.png" if fmt == "png" else "frame.jpg")
+            write_picture(out, rgb, overwrite=True, quality=90)
             data = out.read_bytes()
-            summary = summarize(r, rgb, ov, correction, compare=False, src=self.src, out=None,
-                                dropped=[])
         return data, summary
+
+    def _picture(self, view: View) -> tuple[Any, dict[str, Any]]:
+        """The RGB picture of a view (uint8, (H, W, 3)) and its preview summary."""
+        from zbvideo.preview import check_request, compose, show_video, summarize
+
+        frame, t, tags = self._decoded(view.at)
+        correction = None
+        if not view.original:
+            lam = None
+            if view.keys:
+                lam = self.track(view.keys, view.smoothing).field_at(t or Fraction(0))
+            correction = self.correction(view, lam)
+        check_request(correction, at=view.at, overlay=view.overlay)
+        warped = None
+        if correction is not None:
+            warper, tf, summary = self._warper(correction, tags)
+            warped = (warper.warp(frame), tf, summary)
+        r = show_video(self.source, frame, t, tags, warped, self.color, self.ctx,
+                       None, None, with_before=False)
+        rgb, ov = compose(r, correction, overlay=view.overlay)
+        if view.original and view.size is not None and view.size != rgb.shape[1::-1]:
+            import cv2
+
+            # The original is only looked at: shown at the page's size.
+            rgb = cv2.resize(rgb, view.size, interpolation=cv2.INTER_AREA)
+        rgb.setflags(write=False)
+        return rgb, summarize(r, rgb, ov, correction, compare=False, src=self.src, out=None,
+                              dropped=[])
 
     def _warper(self, correction: Any, tags: Any) -> tuple[Any, Any, dict[str, Any]]:
         from zbvideo.preview import video_warper
@@ -493,6 +510,7 @@ class StudioSession:
         """Close the input and drop the caches."""
         self._frames.items.clear()
         self._warpers.items.clear()
+        self._pictures.items.clear()
         self.source.close()
         self._tmp.cleanup()
 

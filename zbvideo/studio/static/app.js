@@ -100,10 +100,15 @@ function loader(img) {
 }
 let loadCorrected, loadOriginal;
 
-let curveTimer = null;
+// While a control moves, the picture comes as a JPEG (quicker to write); once the
+// settings rest, as the PNG that is byte for byte `zbvideo preview`'s.
+let curveTimer = null, settleTimer = null;
 function refresh() {
-  loadCorrected(frameUrl(false));
-  if (S.layout !== "corrected") loadOriginal(frameUrl(true));
+  const exact = frameUrl(false);
+  loadCorrected(exact + "&fmt=jpeg");
+  clearTimeout(settleTimer);
+  settleTimer = setTimeout(() => loadCorrected(exact), 200);
+  if (S.layout !== "corrected") loadOriginal(frameUrl(true) + "&fmt=jpeg");
   clearTimeout(curveTimer);
   curveTimer = setTimeout(updateCurves, 30);
   showKeyInfo();
