@@ -341,6 +341,20 @@ def test_plan_function_and_detection_checks(tmp_path: Path) -> None:
             check_detections(bad)
 
 
+def test_keyframes_flag_gives_the_starting_keys(clip: Path, tmp_path: Path) -> None:
+    kf = tmp_path / "start.toml"
+    kf.write_text("smoothing = 0.1\n[[key]]\nframe = 6\nlambda = 0.3\n"
+                  "[[key]]\ntime = 0.5\nlambda = 0.9\ndirections = { 0 = 0.2, 180 = 1.0 }\n")
+    session = open_studio(clip, {"hfov": 120.0, "keyframes": str(kf)})
+    try:
+        info = session.info()
+    finally:
+        session.close()
+    assert info["smoothing"] == 0.1
+    assert info["keys"] == [{"time": 0.25, "lambda": 0.3, "directions": []},
+                            {"time": 0.5, "lambda": 0.9, "directions": [[0.0, 0.2], [180.0, 1.0]]}]
+
+
 # -- the keyframe text ----------------------------------------------------------------------
 lam_st = st.floats(0, 1, allow_nan=False)
 

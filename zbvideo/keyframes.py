@@ -332,7 +332,8 @@ def _monotone_slopes(x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[
     w1 = 2.0 * h1 + h0
     w2 = h1 + 2.0 * h0
     same = (d0 * d1) > 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # A subnormal secant overflows w/d: the mean is then 0 (a flat slope), harmless.
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         harm = (w1 + w2) / (w1 / d0 + w2 / d1)
     d[1:-1] = np.where(same, harm, 0.0)
     return d

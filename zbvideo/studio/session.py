@@ -507,7 +507,15 @@ class StudioSession:
         return {"saved": str(self.save), "keys": len(keys)}
 
     def close(self) -> None:
-        """Close the input and drop the caches."""
+        """Close the input and drop the caches (after a render in progress, up to 10 s)."""
+        held = self.lock.acquire(timeout=10)
+        try:
+            self._close()
+        finally:
+            if held:
+                self.lock.release()
+
+    def _close(self) -> None:
         self._frames.items.clear()
         self._warpers.items.clear()
         self._pictures.items.clear()
