@@ -106,7 +106,12 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
 
     def to_linear() -> None:
         x = state["rgb"].copy()
-        apply_rgb(lin._to_lin, x)
+        if lin.tables is not None:
+            lin.tables.to_linear(x)
+        else:
+            if lin.compander is not None:
+                lin.compander.compress(x)
+            apply_rgb(lin._to_lin, x)
         state["lin"] = x
 
     def remap() -> None:
@@ -114,8 +119,13 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
         state["out"] = remap_into(state["lin"], lin._grids.maps)
 
     def from_linear() -> None:
-        x = state["out"].copy()
-        apply_rgb(lin._from_lin, x)
+        x = np.ascontiguousarray(state["out"].reshape(tf.height, tf.width, 3))
+        if lin.tables is not None:
+            lin.tables.from_linear(x)
+        else:
+            apply_rgb(lin._from_lin, x)
+            if lin.compander is not None:
+                lin.compander.expand(x)
         state["back"] = x
 
     def to_planes() -> None:
@@ -130,4 +140,5 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
         "signal_ms": round(signal_ms, 2), "linear_ms": round(linear_ms, 2),
         "signal_fps": round(1000.0 / signal_ms, 2), "linear_fps": round(1000.0 / linear_ms, 2),
         "slowdown": round(linear_ms / signal_ms, 2), "steps_ms": steps,
+        "transfer": "tables" if lin.tables is not None else "ocio",
     }

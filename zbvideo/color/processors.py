@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from zbvideo.color.tables import TransferTables
 from zbvideo.color.tags import PRIMARIES, ColorTags, linear_colorspace, source_colorspace
 from zbvideo.errors import ConfigError
 
@@ -455,6 +456,19 @@ class ColorContext:
                 return self._procs[key]  # type: ignore[no-any-return]
         made = SignalCompander.for_processors(self.processor(src, dst, exact),
                                               self.processor(dst, src, exact))
+        with self._lock:
+            return self._procs.setdefault(key, made)  # type: ignore[no-any-return]
+
+    def transfer_tables(self, src: str, dst: str, bits: int) -> TransferTables | None:
+        """Lookup tables of the (fast, not ``exact``) pair ``src → dst → src`` with its
+        compander, for samples of ``bits`` bits; None where the pair is not per channel
+        or the tables would be off (:meth:`TransferTables.build`). Built once and cached."""
+        key = ("tab", src, dst, bits)
+        with self._lock:
+            if key in self._procs:
+                return self._procs[key]  # type: ignore[no-any-return]
+        made = TransferTables.build(self.processor(src, dst), self.processor(dst, src),
+                                    self.compander(src, dst), bits)
         with self._lock:
             return self._procs.setdefault(key, made)  # type: ignore[no-any-return]
 

@@ -43,6 +43,7 @@ import numpy as np
 
 from zbvideo.color.convert import ChromaResampler, YuvSpec, planes_to_rgb, rgb_to_planes
 from zbvideo.color.processors import ColorContext, SignalCompander, apply_rgb, color_context
+from zbvideo.color.tables import TransferTables
 from zbvideo.color.tags import ColorTags, is_hdr
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.grid import FULL, PlaneLayout, RemapGrid
@@ -60,7 +61,10 @@ from zbvideo.warp import (
 if TYPE_CHECKING:  # pragma: no cover
     import av
 
-__all__ = ["AntiRinging", "LinearFrameWarper", "LinearGrids", "yuv_spec"]
+__all__ = ["TABLE_MIN_PIXELS", "AntiRinging", "LinearFrameWarper", "LinearGrids", "yuv_spec"]
+
+#: Frames of at least this many pixels convert through lookup tables by default.
+TABLE_MIN_PIXELS = 1 << 18
 
 
 class AntiRinging:
@@ -95,7 +99,9 @@ class AntiRinging:
         hi = cv2.dilate(src, self._KERNEL, anchor=(0, 0), borderType=cv2.BORDER_REPLICATE)
         lo = remap_into(lo, self._floor)
         hi = remap_into(hi, self._floor)
-        np.clip(out, lo.reshape(out.shape), hi.reshape(out.shape), out=out)
+        flat = out.reshape(out.shape[0], -1)  # cv2's SIMD min/max: the same as np.clip
+        cv2.max(flat, lo.reshape(flat.shape), dst=flat)
+        cv2.min(flat, hi.reshape(flat.shape), dst=flat)
 
 
 def yuv_spec(fmt: FrameFormat, tags: ColorTags, chroma_location: str) -> YuvSpec:
@@ -164,6 +170,13 @@ class LinearFrameWarper:
         The first grids (keyed like :attr:`layouts`, as :meth:`set_grids` takes them),
         from the job's grid source; default: none yet (call :meth:`set_grids` before the
         first frame).
+    tables : bool, optional
+        Convert to and from linear light through lookup tables
+        (:class:`~zbvideo.color.tables.TransferTables`, built once per process and colour
+        pair) instead of OCIO's processors, where the pair is per channel and the samples
+        have at most 12 bits. Default (None): where frames have at least
+        :data:`TABLE_MIN_PIXELS` pixels (below that, building the tables costs more than
+        they save).
 
     Attributes
     ----------
@@ -179,6 +192,9 @@ class LinearFrameWarper:
     layouts : dict
         The plane layouts whose grids this warper takes: the full-resolution
         one only (``{(1, 1): FULL}``), since chroma is resampled at full resolution.
+    tables : TransferTables or None
+        The lookup tables in use (None: OCIO's processors). They include the compander
+        they were built with and serve only while :attr:`compander` is that one.
     """
 
     layouts: dict[tuple[int, int], PlaneLayout] = {(1, 1): FULL}  # noqa: RUF012 - read-only
@@ -186,7 +202,8 @@ class LinearFrameWarper:
     def __init__(self, fmt: FrameFormat, in_size: tuple[int, int], out_size: tuple[int, int],
                  interp: Interp, chroma_location: str = "left", tags: ColorTags | None = None,
                  context: ColorContext | None = None, colorspace: str | None = None,
-                 grids: Mapping[tuple[int, int], RemapGrid] | LinearGrids | None = None) -> None:
+                 grids: Mapping[tuple[int, int], RemapGrid] | LinearGrids | None = None,
+                 tables: bool | None = None) -> None:
         self.fmt = fmt
         self.interp = interp
         self.in_width, self.in_height = (int(v) for v in in_size)
@@ -206,6 +223,11 @@ class LinearFrameWarper:
         # Out-of-gamut legal Y'CbCr past what the pair round-trips (PQ's half-float LUT).
         self.compander: SignalCompander | None = self.context.compander(
             self.source_space, self.working_space, exact)
+        if tables is None:
+            tables = self.in_width * self.in_height >= TABLE_MIN_PIXELS
+        self.tables: TransferTables | None = (
+            self.context.transfer_tables(self.source_space, self.working_space, fmt.bits)
+            if tables and not exact else None)
         sub = self.spec.has_chroma and (fmt.sub_x > 1 or fmt.sub_y > 1)
         self._chroma_in = (ChromaResampler(self.in_width, self.in_height, fmt.sub_x, fmt.sub_y,
                                            chroma_location) if sub else None)
@@ -251,7 +273,8 @@ class LinearFrameWarper:
         """JSON-friendly summary of the colour handling."""
         return {"resample_in": "linear", "ocio_config": self.context.name,
                 "source_colorspace": self.source_space, "working_colorspace": self.working_space,
-                "hdr": is_hdr(self.tags), **self.tags.describe()}
+                "hdr": is_hdr(self.tags), "transfer": "tables" if self.tables else "ocio",
+                **self.tags.describe()}
 
     def warp_into(self, src: av.VideoFrame, dst: av.VideoFrame) -> None:
         """Remap ``src`` into the planes of ``dst`` (same format, output size)."""
@@ -263,17 +286,25 @@ class LinearFrameWarper:
         w, h, ow, oh = self.in_width, self.in_height, self.out_width, self.out_height
         planes = [plane_view(src, p, w, h) for p in self._colour]
         rgb = planes_to_rgb(planes, self.spec, self._chroma_in)
-        if self.compander is not None:
-            self.compander.compress(rgb)
-        apply_rgb(self._to_lin, rgb)
+        tables = self.tables if (self.tables is not None
+                                 and self.tables.compander is self.compander) else None
+        if tables is not None:
+            tables.to_linear(rgb)
+        else:
+            if self.compander is not None:
+                self.compander.compress(rgb)
+            apply_rgb(self._to_lin, rgb)
         out = remap_into(rgb, g.maps)  # filled after the clamp, which would move the fill
         out = np.ascontiguousarray(out.reshape(oh, ow, 3), dtype=np.float32)
         if g.antiring is not None:
             g.antiring.apply(rgb, out)
         fill_invalid(out, g.maps, self._rgb_fill)
-        apply_rgb(self._from_lin, out)
-        if self.compander is not None:
-            self.compander.expand(out)
+        if tables is not None:
+            tables.from_linear(out)
+        else:
+            apply_rgb(self._from_lin, out)
+            if self.compander is not None:
+                self.compander.expand(out)
         dst_planes = [plane_view(dst, p, ow, oh) for p in self._colour]
         rgb_to_planes(out, self.spec, self._chroma_out, out=dst_planes)
         for p in self._alpha:
