@@ -524,3 +524,30 @@ def test_blending_also_serves_a_radial_lens() -> None:
         (g,), _ = s.grids_at(t)
         exact = build_grid(replace(corr, lam=track.field_at(t)).transform(*SIZE))
         assert grid_distance(g, exact) <= TOLERANCE_PX
+
+
+def test_a_static_schedule_releases_its_float_grids_once_prepared() -> None:
+    # The pipeline's warper keeps only the prepared form (fixed-point maps); the schedule
+    # then lets go of the float32 grids, so their memory can be freed.
+    import gc
+    import weakref
+
+    s = GridSchedule(LambdaField.constant(0.3), _transform_for(Framing.CORNERS), (FULL, CHROMA))
+    assert not s.release_grids()  # nothing prepared yet
+    s.prepare = lambda grids: ("maps", grids[0].shape)
+    grids, prepared, changed = s.frame_at(Fraction(0))
+    assert grids is not None and changed and prepared == ("maps", grids[0].shape)
+    ref = weakref.ref(grids[0].map_x)
+    del grids
+    assert s.release_grids()
+    gc.collect()
+    assert ref() is None  # nothing else held the float maps
+    again, prepared2, changed2 = s.frame_at(Fraction(3, 25))
+    assert again is None and prepared2 == prepared and not changed2
+    assert s.describe()["grids_built"] == 2  # luma and chroma, built once, not again
+    # Schedules whose grids change over time keep them.
+    moving = GridSchedule(track_of(RAMP), _transform_for(Framing.FIT), (FULL, CHROMA))
+    moving.prepare = lambda grids: "maps"
+    moving.frame_at(Fraction(0))
+    assert not moving.release_grids()
+    moving.close()

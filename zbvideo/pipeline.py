@@ -211,6 +211,7 @@ class _Job:
             correction, track, source.width, source.height, float(source.pixel_aspect),
             layouts=list(warper.layouts.values()))
         use_source(warper, self.schedule)  # grids prepared on the source's worker thread too
+        self.schedule.release_grids()  # static: the warper's maps are all the job needs
         self.warper = warper
         for note in warper.assumptions:  # colour tags the stream lacks
             self._warn(note)

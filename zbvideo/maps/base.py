@@ -31,12 +31,13 @@ class GridSource(Protocol):
     layouts: tuple[PlaneLayout, ...]
     prepare: Callable[[tuple[RemapGrid, ...]], Any] | None
 
-    def grids_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...], bool]:
+    def grids_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...] | None, bool]:
         """The grids at time ``t`` (seconds from the first frame), and whether they differ
-        from the previous call's."""
+        from the previous call's (the grids are None where a source has released them for
+        a caller that uses only their prepared form)."""
         ...
 
-    def frame_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...], Any, bool]:
+    def frame_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...] | None, Any, bool]:
         """As :meth:`grids_at`, plus ``prepare(grids)`` (None without ``prepare``)."""
         ...
 

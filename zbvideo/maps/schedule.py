@@ -209,7 +209,7 @@ class GridSchedule:
         self._table: DirectionTable | None = None  # made with the first frame that needs it
         self._max_nodes = max(2, int(max_nodes_cached))
         self._exact: OrderedDict[LambdaField, tuple[RemapGrid, ...]] = OrderedDict()
-        self._last: tuple[LambdaField, tuple[RemapGrid, ...], Any] | None = None
+        self._last: tuple[LambdaField, tuple[RemapGrid, ...] | None, Any] | None = None
         self.prepare: Callable[[tuple[RemapGrid, ...]], Any] | None = None
         self._blend: NodeSet | None = None  # the node set (mode "blend")
         self._key_values: frozenset[float] = frozenset()
@@ -321,7 +321,7 @@ class GridSchedule:
         return self._blend.blend_error(a, b)
 
     # -- the per-frame call ---------------------------------------------------------------
-    def grids_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...], bool]:
+    def grids_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...] | None, bool]:
         """The grids (one per layout) of the frame at time ``t``.
 
         Parameters
@@ -331,22 +331,41 @@ class GridSchedule:
 
         Returns
         -------
-        grids : tuple of RemapGrid
+        grids : tuple of RemapGrid or None
             One grid per layout, read-only; never modified later (safe to hand
-            to other threads).
+            to other threads). None after :meth:`release_grids`.
         changed : bool
             False when these are the very grids of the previous call.
         """
         grids, _, changed = self.frame_at(t)
         return grids, changed
 
-    def frame_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...], Any, bool]:
+    def release_grids(self) -> bool:
+        """Let go of a static schedule's float grids once :attr:`prepare` has made their
+        form, for a caller that uses only that form (the pipeline's warper): the float32
+        maps (8 bytes a pixel, 66 MB at 4K) are then freed when nothing else holds them.
+
+        Afterwards :meth:`frame_at` (and :meth:`grids_at`) return None for the grids.
+        Only a static schedule (one grid set for the whole clip) releases anything.
+
+        Returns
+        -------
+        bool
+            Whether the grids were released.
+        """
+        if self.mode != "static" or self._last is None or self._last[2] is None:
+            return False
+        self._exact.clear()
+        self._last = (self._last[0], None, self._last[2])
+        return True
+
+    def frame_at(self, t: Fraction | float) -> tuple[tuple[RemapGrid, ...] | None, Any, bool]:
         """Like :meth:`grids_at`, with the grids also passed through :attr:`prepare`.
 
         Returns
         -------
-        grids : tuple of RemapGrid
-            As :meth:`grids_at`.
+        grids : tuple of RemapGrid or None
+            As :meth:`grids_at` (None after :meth:`release_grids`).
         prepared : object or None
             ``prepare(grids)`` (None when :attr:`prepare` is None). For frames
             computed ahead it was made on the worker thread too (e.g. the warper's
