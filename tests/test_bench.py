@@ -297,3 +297,70 @@ def test_cli_markdown(capsys: pytest.CaptureFixture[str]) -> None:
     rows = [s for s in capsys.readouterr().out.splitlines() if s.startswith("| ")]
     assert rows[0].startswith("| interp | precision | strategy | Mpx/s")
     assert len(rows) == 1 + 24 and all(s.count("|") == 11 for s in rows)
+
+
+# -- per-frame CPU costs (structure only: no timing is asserted) ----------------------------
+
+FRAME_COST_KEYS = {"width", "height", "interp", "precision", "warp_ms", "warp_ms_min",
+                   "warp_ms_max", "bare_ms", "copy_ms", "max_err_px", "rms_err_px", "psnr_db"}
+
+
+def test_frame_costs_cover_every_kernel_precision_and_size() -> None:
+    sizes = ((64, 36), (96, 54))
+    setup = BenchSetup.quick(size=(W, H), repeats=2, hfov=HFOV, lam=LAM, frame_sizes=sizes,
+                             strategies=(Strategy.EXACT, Strategy.TABLE))
+    report = run_bench(setup)
+    costs = report.frame_costs
+    assert [(c.width, c.height, c.interp, c.precision) for c in costs] == [
+        (w, h, i, p) for w, h in sizes for i in Interp for p in Precision]
+    exact_rows = {(r.interp, r.precision): r for r in report.results
+                  if r.strategy is Strategy.EXACT}
+    for c in costs:
+        assert 0.0 <= c.warp_ms_min <= c.warp_ms <= c.warp_ms_max
+        assert all(math.isfinite(v) and v >= 0.0 for v in (c.bare_ms, c.copy_ms))
+        r = exact_rows[c.interp, c.precision]  # the error beside the cost: the exact grid's
+        assert (c.max_err_px, c.rms_err_px, c.psnr_db) == (r.max_err_px, r.rms_err_px,
+                                                           r.psnr_db)
+    # One copy floor per size, shared by its rows.
+    assert len({(c.width, c.copy_ms) for c in costs}) == len(sizes)
+    doc = report.to_json()
+    assert len(doc["frame_costs"]) == len(costs)
+    assert all(set(d) == FRAME_COST_KEYS for d in doc["frame_costs"])
+    assert {d["interp"] for d in doc["frame_costs"]} == {i.value for i in Interp}
+    text = report.frame_table().splitlines()
+    assert text[0].split()[:3] == ["frame", "interp", "precision"] and "PSNR dB" in text[0]
+    assert len(text) == 2 + len(costs) and text[2].startswith("64x36 4:2:0")
+    md = report.frame_table(markdown=True).splitlines()
+    assert len(md) == 2 + len(costs) and md[2].startswith("| 64x36 4:2:0 |")
+
+
+def test_frame_costs_without_errors_and_skipped() -> None:
+    # Kernels whose exact row did not run get no error; no sizes: no costs.
+    setup = BenchSetup.quick(size=(W, H), repeats=1, interps=(Interp.LINEAR,),
+                             precisions=(Precision.FIXED,), strategies=(Strategy.TABLE,),
+                             frame_sizes=((32, 18),))
+    (c,) = run_bench(setup).frame_costs
+    assert c.max_err_px is None and c.psnr_db is None
+    assert c.as_dict()["psnr_db"] is None
+    assert "-" in run_bench(setup).frame_table().splitlines()[2].split()
+    none = BenchSetup.quick(size=(W, H), repeats=1, interps=(Interp.LINEAR,),
+                            precisions=(Precision.FIXED,), strategies=(Strategy.EXACT,),
+                            frame_sizes=())
+    assert run_bench(none).frame_costs == []
+    with pytest.raises(InvalidArgumentError, match="frame size 1x5"):
+        BenchSetup(frame_sizes=((1, 5),))
+
+
+def test_cli_frame_sizes(tmp_path: Path) -> None:
+    p = _zbvideo("bench", "--quick", "--size", "64x36", "--repeats", "1", "--no-color",
+                 "--frame-sizes", "64x36,48x28", "--json", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    costs = json.loads(p.stdout)["frame_costs"]
+    assert [(c["width"], c["height"]) for c in costs] == [(64, 36)] * 8 + [(48, 28)] * 8
+    t = _zbvideo("bench", "--quick", "--size", "64x36", "--repeats", "1", "--no-color",
+                 "--frame-sizes", "none", cwd=tmp_path)
+    assert t.returncode == 0, t.stderr
+    assert "CPU ms per 4:2:0 frame" not in t.stdout
+    bad = _zbvideo("bench", "--quick", "--frame-sizes", "1080p,,4k", cwd=tmp_path)
+    assert bad.returncode == 2 and "--frame-sizes" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1

@@ -35,6 +35,20 @@ Measured per configuration:
   frame's edge are left out (kernels see replicated border pixels there).
   Rounding the output to 8 bits limits PSNR to about 59 dB.
 
+Per 4:2:0 frame (:func:`frame_costs`, ``frame_sizes``: 1920×1080 and 3840×2160 by
+default), for each kernel and map precision, on the exact static grids of the same
+correction (luma and siting-aware chroma):
+
+- ``warp``: CPU milliseconds (user + system of the process, ``time.process_time``) of
+  :meth:`~zbvideo.io.frames.FrameWarper.warp` on a yuv420p frame, what the pipeline's
+  remap stage runs (plane views, the three remaps, fills); median, min and max of the
+  repeats;
+- ``bare``: the same three ``cv2.remap`` calls on contiguous copies of the planes (the
+  floor of the kernel itself: what the warper adds is the difference);
+- ``copy``: copying the three planes (the memory-traffic floor of any resampler);
+- the kernel's error at the ``size`` of the run (max and RMS px of the map, PSNR),
+  from the ``exact`` rows, beside its cost.
+
 The CLI (:mod:`zbvideo.cli.bench`) only parses arguments and prints.
 """
 
@@ -43,8 +57,9 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -67,11 +82,13 @@ __all__ = [
     "BenchReport",
     "BenchResult",
     "BenchSetup",
+    "FrameCost",
     "Precision",
     "Strategy",
     "bench_transform",
     "effective_map",
     "exact_map",
+    "frame_costs",
     "map_error",
     "pattern",
     "plot_report",
@@ -132,6 +149,9 @@ class BenchSetup:
         OpenCV's default.
     interps, precisions, strategies : tuple
         The configurations to run (all by default).
+    frame_sizes : tuple of (int, int)
+        Sizes of the 4:2:0 frames whose CPU cost per kernel and precision is measured
+        (:func:`frame_costs`); empty to skip.
     """
 
     size: tuple[int, int] = (1920, 1080)
@@ -144,6 +164,7 @@ class BenchSetup:
     interps: tuple[Interp, ...] = tuple(Interp)
     precisions: tuple[Precision, ...] = tuple(Precision)
     strategies: tuple[Strategy, ...] = tuple(Strategy)
+    frame_sizes: tuple[tuple[int, int], ...] = (HD, UHD)
 
     def __post_init__(self) -> None:
         w, h = self.size
@@ -154,6 +175,9 @@ class BenchSetup:
         if self.threads is not None and self.threads < 1:
             raise InvalidArgumentError(f"threads {self.threads!r} must be ≥ 1")
         a, b = self.blend_keys
+        for fw, fh in self.frame_sizes:
+            if int(fw) != fw or int(fh) != fh or fw < 2 or fh < 2:
+                raise InvalidArgumentError(f"frame size {fw}x{fh} must be at least 2x2 pixels")
         if not (0.0 <= a < self.lam < b <= 1.0):
             raise InvalidArgumentError(
                 f"blend keys {a}, {b} must bracket lambda {self.lam} inside [0, 1]"
@@ -161,8 +185,10 @@ class BenchSetup:
 
     @classmethod
     def quick(cls, **overrides: Any) -> BenchSetup:
-        """A setup that runs in seconds: 960×540, 5 repeats, fps scaled from Mpx/s."""
-        kw: dict[str, Any] = {"size": (960, 540), "repeats": 5, "fps_sizes": False}
+        """A setup that runs in seconds: 960×540, 5 repeats, fps scaled from Mpx/s, no
+        per-frame costs (unless ``frame_sizes`` is given)."""
+        kw: dict[str, Any] = {"size": (960, 540), "repeats": 5, "fps_sizes": False,
+                              "frame_sizes": ()}
         kw.update(overrides)
         return cls(**kw)
 
@@ -200,6 +226,50 @@ class BenchResult:
         return d
 
 
+@dataclass(frozen=True)
+class FrameCost:
+    """CPU cost of one kernel and map precision on one 4:2:0 frame (see the module
+    docstring), with the kernel's error from the run's ``exact`` rows.
+
+    Attributes
+    ----------
+    width, height : int
+        Frame size.
+    interp : Interp
+    precision : Precision
+    warp_ms, warp_ms_min, warp_ms_max : float
+        CPU ms of :meth:`FrameWarper.warp`: median, min and max of the repeats.
+    bare_ms : float
+        CPU ms of the three bare ``cv2.remap`` calls on contiguous planes (median).
+    copy_ms : float
+        CPU ms of copying the three planes (median): the memory floor.
+    max_err_px, rms_err_px, psnr_db : float or None
+        The kernel's error (``exact`` strategy, same precision) at the run's ``size``;
+        None when that row was not run.
+    """
+
+    width: int
+    height: int
+    interp: Interp
+    precision: Precision
+    warp_ms: float
+    warp_ms_min: float
+    warp_ms_max: float
+    bare_ms: float
+    copy_ms: float
+    max_err_px: float | None = None
+    rms_err_px: float | None = None
+    psnr_db: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-friendly form (infinite PSNR becomes null)."""
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        d.update(interp=str(self.interp), precision=str(self.precision))
+        if self.psnr_db is not None and not math.isfinite(self.psnr_db):
+            d["psnr_db"] = None
+        return d
+
+
 @dataclass
 class BenchReport:
     """All results of one run, plus what is needed to check them.
@@ -224,6 +294,7 @@ class BenchReport:
         default_factory=dict)
     outputs: dict[tuple[Interp, Precision, Strategy], NDArray[np.uint8]] = field(
         default_factory=dict)
+    frame_costs: list[FrameCost] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """The run as one JSON document."""
@@ -238,7 +309,31 @@ class BenchReport:
             "fps_timed_at_size": s.fps_sizes,
             "threads": self.threads,
             "results": [r.as_dict() for r in self.results],
+            "frame_costs": [c.as_dict() for c in self.frame_costs],
         }
+
+    def frame_table(self, markdown: bool = False) -> str:
+        """The per-frame CPU costs (:attr:`frame_costs`) as a text or Markdown table."""
+        cols = ("frame", "interp", "precision", "warp CPU ms (min-max)", "bare remap ms",
+                "copy ms", "max err px", "RMS err px", "PSNR dB")
+        rows = []
+        for c in self.frame_costs:
+            err = ("-", "-", "-") if c.max_err_px is None else (
+                f"{c.max_err_px:.2e}", f"{c.rms_err_px:.2e}",
+                "inf" if c.psnr_db is None or not math.isfinite(c.psnr_db)
+                else f"{c.psnr_db:.2f}")
+            rows.append((f"{c.width}x{c.height} 4:2:0", c.interp.value, c.precision.value,
+                         f"{c.warp_ms:.2f} ({c.warp_ms_min:.2f}-{c.warp_ms_max:.2f})",
+                         f"{c.bare_ms:.2f}", f"{c.copy_ms:.2f}", *err))
+        if markdown:
+            out = ["| " + " | ".join(cols) + " |", "|---|---|---|" + "---:|" * (len(cols) - 3)]
+            out += ["| " + " | ".join(r) + " |" for r in rows]
+            return "\n".join(out)
+        widths = [max(len(str(x)) for x in col) for col in zip(cols, *rows, strict=True)]
+        fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+        out = [fmt.format(*cols), "-" * (sum(widths) + 2 * (len(widths) - 1))]
+        out += [fmt.format(*r) for r in rows]
+        return "\n".join(out)
 
     def table(self) -> str:
         """The results as a fixed-width text table, one row per configuration."""
@@ -530,7 +625,80 @@ def _run(setup: BenchSetup, say: Callable[[str], None], keep: bool) -> BenchRepo
                 if keep:
                     report.grids[interp, precision, strategy] = g
                     report.outputs[interp, precision, strategy] = out
+    errors = {(r.interp, r.precision): r for r in report.results
+              if r.strategy is Strategy.EXACT}
+    for c in frame_costs(setup, say):
+        r = errors.get((c.interp, c.precision))
+        report.frame_costs.append(c if r is None else replace(
+            c, max_err_px=r.max_err_px, rms_err_px=r.rms_err_px, psnr_db=r.psnr_db))
     return report
+
+
+# -- per-frame costs -------------------------------------------------------------------
+
+def _cpu_ms(fn: Callable[[], object], repeats: int) -> list[float]:
+    """CPU milliseconds of each of ``repeats`` calls of ``fn`` (after one warm-up call)."""
+    fn()
+    out = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        out.append((time.process_time() - t0) * 1e3)
+    return out
+
+
+def frame_costs(setup: BenchSetup, say: Callable[[str], None] | None = None) -> list[FrameCost]:
+    """CPU cost per 4:2:0 frame of each kernel and precision of ``setup`` (see the module
+    docstring), at each of ``setup.frame_sizes``; errors are not filled in here."""
+    say = say or (lambda _msg: None)
+    costs: list[FrameCost] = []
+    for w, h in setup.frame_sizes:
+        say(f"4:2:0 frame costs at {w}x{h}")
+        costs += _frame_costs_at(setup, int(w), int(h))
+    return costs
+
+
+def _frame_costs_at(setup: BenchSetup, w: int, h: int) -> list[FrameCost]:
+    """:func:`frame_costs` at one size."""
+    import av
+
+    from zbvideo.io.frames import FrameWarper, PreparedGrids, frame_format, plane_view
+
+    fmt = frame_format("yuv420p")
+    tf = bench_transform((w, h), setup.hfov, setup.lam)
+    layouts = FrameWarper.plane_layouts(fmt, "left")
+    grids = {key: build_grid(tf, lay) for key, lay in layouts.items()}
+    src = av.VideoFrame(w, h, fmt.name)
+    luma = render_pattern(w, h)
+    for spec in fmt.planes:
+        view = plane_view(src, spec, w, h)
+        view[...] = luma[::spec.sub_y, ::spec.sub_x][:view.shape[0], :view.shape[1]]
+    dst = av.VideoFrame(tf.width, tf.height, fmt.name)
+    planes = [np.ascontiguousarray(plane_view(src, p, w, h)) for p in fmt.planes]
+    copies = [np.empty_like(p) for p in planes]
+
+    def copy() -> None:
+        for a, b in zip(planes, copies, strict=True):
+            np.copyto(b, a)
+
+    def bare(prepared: PreparedGrids) -> None:
+        for plane, job in zip(planes, prepared.jobs, strict=True):
+            cv2.remap(plane, job.maps.map1, job.maps.map2, job.maps.flag,
+                      borderMode=cv2.BORDER_REPLICATE)
+
+    copy_ms = float(np.median(_cpu_ms(copy, setup.repeats)))
+    costs = []
+    for interp in setup.interps:
+        for precision in setup.precisions:
+            warper = FrameWarper(fmt, (w, h), (tf.width, tf.height), interp, "left",
+                                 float_maps=precision is Precision.FLOAT32)
+            prepared = warper.prepare_grids(grids)
+            warper.set_grids(prepared)
+            ts = _cpu_ms(partial(warper.warp, src, dst), setup.repeats)
+            bare_ms = float(np.median(_cpu_ms(partial(bare, prepared), setup.repeats)))
+            costs.append(FrameCost(w, h, interp, precision, float(np.median(ts)),
+                                   float(min(ts)), float(max(ts)), bare_ms, copy_ms))
+    return costs
 
 
 # -- plot -------------------------------------------------------------------------------

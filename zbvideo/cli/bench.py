@@ -10,7 +10,7 @@ from zbvideo.errors import InvalidArgumentError
 from zbvideo.io.output import atomic_output, check_output
 from zbvideo.settings import parse_size
 
-__all__ = ["register", "run"]
+__all__ = ["parse_frame_sizes", "register", "run"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -25,7 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
             "lambda 0.5; direction table of lambda 0.4 at 0 deg, 0.6 at 180 deg), print "
             "throughput (Mpx/s, fps at 1080p and 4K), the per-frame cost of the grid "
             "and error (max and RMS geometric error of the map against the exact float64 "
-            "map; PSNR against a reference sampled exactly at the exact source positions)."
+            "map; PSNR against a reference sampled exactly at the exact source positions); "
+            "then, per kernel and map precision, the CPU ms one 4:2:0 frame costs through "
+            "the pipeline's warper at 1080p and 4K, beside the floors it is compared with "
+            "(the bare cv2.remap calls on the same planes, a copy of the planes) and the "
+            "kernel's error."
         ),
     )
     p.add_argument("--quick", action="store_true",
@@ -46,10 +50,27 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="print one JSON document instead of the table")
     p.add_argument("--markdown", action="store_true",
                    help="print the table as Markdown (for a README)")
+    p.add_argument("--frame-sizes", metavar="LIST",
+                   help="comma-separated 4:2:0 frame sizes of the per-frame CPU costs: WxH, "
+                        "1080p or 4k, or 'none' (default 1080p,4k; quick none)")
     p.add_argument("--no-color", dest="color", action="store_false",
                    help="skip the per-frame cost of --resample-in linear against signal "
                         "(10-bit HDR10 4:2:0 frame, cubic)")
     p.set_defaults(func=run)
+
+
+def parse_frame_sizes(text: str) -> tuple[tuple[int, int], ...]:
+    """``--frame-sizes``: ``1080p``, ``4k`` or ``WxH`` items, comma-separated; ``none``."""
+    if text.strip().lower() == "none":
+        return ()
+    named = {"1080p": (1920, 1080), "4k": (3840, 2160)}
+    sizes = []
+    for item in text.split(","):
+        item = item.strip().lower()
+        if not item:
+            raise InvalidArgumentError(f"--frame-sizes {text!r}: empty item; give e.g. 1080p,4k")
+        sizes.append(named[item] if item in named else parse_size(item))
+    return tuple(sizes)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         kw["repeats"] = args.repeats
     if args.threads is not None:
         kw["threads"] = args.threads
+    if args.frame_sizes is not None:
+        kw["frame_sizes"] = parse_frame_sizes(args.frame_sizes)
     setup = BenchSetup.quick(**kw) if args.quick else BenchSetup(**kw)  # type: ignore[arg-type]
     report = run_bench(setup)
     modes = None
@@ -96,6 +119,12 @@ def run(args: argparse.Namespace) -> int:
             f"thread(s); fps {'timed at' if s.fps_sizes else 'scaled to'} 1920x1080 / "
             "3840x2160\n")
         sys.stdout.write((report.markdown() if args.markdown else report.table()) + "\n")
+        if report.frame_costs:
+            sys.stdout.write(
+                "\nCPU ms per 4:2:0 frame (user+sys, median of the repeats, min-max): the "
+                "warper (FrameWarper.warp), the bare cv2.remap calls on the same planes, a "
+                "copy of the planes; error of the kernel at the size above (exact grid)\n")
+            sys.stdout.write(report.frame_table(markdown=args.markdown) + "\n")
         if modes is not None:
             steps = ", ".join(f"{k} {v:g}" for k, v in modes["steps_ms"].items())
             sys.stdout.write(
