@@ -19,6 +19,15 @@ Three comparisons on the same generated clips (every figure is the median of
     veryfast) against ffmpeg + v360 + libx264, and against the floor (ffmpeg
     transcoding zbvideo's own output).
 
+(e) 1080p 10-bit PQ (FFV1, ffmpeg's ``testsrc2``), cubic, λ = 0.5, ``--null``:
+    ``--resample-in linear`` against ``signal``; goal: linear ≤ 3 × signal (CPU, with
+    the start-up and the decode both pay taken off as well).
+
+Then (unless ``--no-profile``) the per-frame CPU profile of the remap stage
+(``benchmarks/remap_profile.py``) is appended, so one command gives every figure of
+``docs/video-bench.md``. Each row also gives the machine's 1-minute load average as its
+runs started (the machine may be shared: read the CPU-time ratios).
+
 Every v360 filter gives ``w``/``h`` (:func:`v360_filter`): the baseline writes a picture of
 zbvideo's size (``tests/test_bench_baselines.py`` pins size, frame count and picture).
 
@@ -28,7 +37,8 @@ imports included for zbvideo, as a user sees it).
 Usage::
 
     .venv/bin/python benchmarks/video_bench.py [--reps 3] [--frames-1080 60]
-        [--frames-4k 30] [--workdir DIR] [--markdown docs/video-bench.md] [--json FILE]
+        [--frames-4k 30] [--workdir DIR] [--markdown FILE] [--json FILE] [--only a|b|e]
+        [--no-profile]
 
 This is a benchmark, not a test: nothing asserts a speed.
 """
@@ -58,11 +68,13 @@ HFOV = 118.0
 
 @dataclass(frozen=True)
 class Run:
-    """One child process: wall seconds, CPU seconds (user + system) and peak RSS (MB)."""
+    """One child process: wall seconds, CPU seconds (user + system), peak RSS (MB) and the
+    machine's 1-minute load average when it started."""
 
     seconds: float
     cpu_s: float
     rss_mb: float
+    load: float = float("nan")
 
 
 def run_child(cmd: list[str]) -> Run:
@@ -74,6 +86,7 @@ def run_child(cmd: list[str]) -> Run:
     would report at least this process's own size.
     """
     gnu_time = shutil.which("time") or "/usr/bin/time"
+    load = os.getloadavg()[0]
     with tempfile.NamedTemporaryFile("r", suffix=".rss") as rss:
         t0 = time.perf_counter()
         proc = subprocess.run([gnu_time, "-f", "%M %U %S", "-o", rss.name, *cmd],
@@ -83,7 +96,7 @@ def run_child(cmd: list[str]) -> Run:
             err = proc.stderr.decode(errors="replace").strip()
             raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}): {err}")
         kib, user, system = Path(rss.name).read_text().split()[-3:]
-    return Run(seconds, float(user) + float(system), int(kib) / 1024.0)
+    return Run(seconds, float(user) + float(system), int(kib) / 1024.0, load)
 
 
 def make_clip(path: Path, width: int, height: int, n_frames: int, rate: int = 25) -> None:
@@ -113,6 +126,16 @@ def make_clip(path: Path, width: int, height: int, n_frames: int, rate: int = 25
             frame.pts = i
             out.mux(st.encode(frame))
         out.mux(st.encode())
+
+
+def make_pq_clip(path: Path, width: int, height: int, n_frames: int, rate: int = 25) -> None:
+    """A 10-bit PQ clip for (e): ffmpeg's ``testsrc2`` in yuv420p10le, FFV1 (cheap to
+    decode, so the remap dominates), tagged BT.2020 / SMPTE 2084 / bt2020nc, limited."""
+    subprocess.run(["ffmpeg", "-nostdin", "-v", "error", "-y", "-f", "lavfi", "-i",
+                    f"testsrc2=size={width}x{height}:rate={rate}", "-frames:v", str(n_frames),
+                    "-pix_fmt", "yuv420p10le", "-c:v", "ffv1", "-color_primaries", "bt2020",
+                    "-color_trc", "smpte2084", "-colorspace", "bt2020nc", "-color_range", "tv",
+                    str(path)], check=True)
 
 
 def v360_fovs(width: int, height: int, hfov: float) -> dict[str, float]:
@@ -153,9 +176,11 @@ def summarise(runs: list[Run]) -> dict[str, float]:
     t = [r.seconds for r in runs]
     c = [r.cpu_s for r in runs]
     m = [r.rss_mb for r in runs]
+    ld = [r.load for r in runs]
     return {"median_s": statistics.median(t), "min_s": min(t), "max_s": max(t),
             "median_cpu_s": statistics.median(c), "min_cpu_s": min(c), "max_cpu_s": max(c),
-            "median_rss_mb": statistics.median(m), "max_rss_mb": max(m), "n": len(runs)}
+            "median_rss_mb": statistics.median(m), "max_rss_mb": max(m), "n": len(runs),
+            "median_load": statistics.median(ld), "min_load": min(ld), "max_load": max(ld)}
 
 
 def bench(args: argparse.Namespace) -> dict[str, object]:
@@ -167,7 +192,10 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
     work.mkdir(parents=True, exist_ok=True)
     hd = work / f"in_1080p_{args.frames_1080}f.mp4"
     uhd = work / f"in_4k_{args.frames_4k}f.mp4"
-    parts = set(args.only or "ab")
+    parts = set(args.only or "abe")
+    pq = work / f"in_1080p_pq10_{args.frames_1080}f.mkv"
+    if "e" in parts and not pq.exists():
+        make_pq_clip(pq, 1920, 1080, args.frames_1080)
     # Clips are made in a child process so this one stays small.
     for part, path, (w, h, n) in (("a", hd, (1920, 1080, args.frames_1080)),
                                   ("b", uhd, (3840, 2160, args.frames_4k))):
@@ -215,6 +243,12 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
         # The floor of (d): ffmpeg transcoding zbvideo's own output, no remap.
         "d_floor": [ffmpeg, "-nostdin", "-v", "error", "-y", "-i", str(work / "out_zb_l0.mp4"),
                     *x264, str(work / "out_floor_l0.mp4")],
+        # (e) 1080p 10-bit PQ, cubic, λ = 0.5: linear-light resampling against signal mode.
+        "e_signal": [*zb, "correct", str(pq), "--null", "--hfov", str(HFOV), "--lambda", "0.5",
+                     "--quiet"],
+        "e_linear": [*zb, "correct", str(pq), "--null", "--hfov", str(HFOV), "--lambda", "0.5",
+                     "--resample-in", "linear", "--quiet"],
+        "e_decode": [ffmpeg, "-nostdin", "-v", "error", "-i", str(pq), "-f", "null", "-"],
     }
     cmds = {k: v for k, v in cmds.items() if k.startswith("startup") or k[0] in parts
             or (k[0] == "d" and "a" in parts)}
@@ -235,6 +269,9 @@ def bench(args: argparse.Namespace) -> dict[str, object]:
         "speedup_d_null_ffmpeg_over_zbvideo": _ratio(res, "d_ffmpeg_null", "d_zbvideo_null"),
         "ratio_d_x264_zbvideo_over_ffmpeg_v360": _ratio(res, "d_zbvideo_x264", "d_ffmpeg_x264"),
         "ratio_d_x264_zbvideo_over_floor": _ratio(res, "d_zbvideo_x264", "d_floor"),
+        "ratio_e_linear_over_signal": _ratio(res, "e_linear", "e_signal"),
+        "ratio_e_linear_over_signal_less_decode": _ratio_less(res, "e_linear", "e_signal",
+                                                              ["startup_zbvideo", "e_decode"]),
         "output_sizes": {k: _frame_size(work / f) for k, f in (
             ("d_zbvideo_x264", "out_zb_l0.mp4"), ("d_ffmpeg_x264", "out_ff_v360.mp4"))
             if (work / f).exists()},
@@ -266,6 +303,16 @@ def _ratio(res: dict[str, dict[str, float]], num: str, den: str) -> list[float] 
             n["median_cpu_s"] / d["median_cpu_s"]]
 
 
+def _ratio_less(res: dict[str, dict[str, float]], num: str, den: str,
+                less: list[str]) -> list[float] | None:
+    """Median CPU-time ratio of two runs after taking off what both pay (start-up, decode):
+    ``[ratio, the CPU seconds taken off]``; None when a run is missing."""
+    if any(k not in res for k in (num, den, *less)):
+        return None
+    off = sum(res[k]["median_cpu_s"] for k in less)
+    return [(res[num]["median_cpu_s"] - off) / (res[den]["median_cpu_s"] - off), off]
+
+
 def machine() -> dict[str, object]:
     cpu = "?"
     try:
@@ -292,14 +339,15 @@ def markdown(r: dict[str, object]) -> str:
         s = res[key]  # type: ignore[index]
         return (f"| {label} | {s['median_s']:.2f} s ({s['min_s']:.2f}–{s['max_s']:.2f}) | "
                 f"{s['median_cpu_s']:.2f} s ({s['min_cpu_s']:.2f}–{s['max_cpu_s']:.2f}) | "
-                f"{s['median_rss_mb']:.0f} MB (max {s['max_rss_mb']:.0f}) |")
+                f"{s['median_rss_mb']:.0f} MB (max {s['max_rss_mb']:.0f}) | "
+                f"{s['median_load']:.1f} ({s['min_load']:.1f}–{s['max_load']:.1f}) |")
 
     ra = r["ratio_a_zbvideo_over_ffmpeg"]
     rb = r["speedup_b_ffmpeg_over_zbvideo"]
     fr = r["frames"]  # type: ignore[index]
     rows = [
-        "| run | wall time, median (min–max) | CPU time (user+sys) | peak RSS |",
-        "|---|---|---|---|",
+        "| run | wall time, median (min–max) | CPU time (user+sys) | peak RSS | load avg (1 min) |",
+        "|---|---|---|---|---|",
         row("zbvideo --version (interpreter start and imports only)", "startup_zbvideo"),
         row(f"(a) zbvideo correct 1080p, {fr['1080p']} frames, libx264 crf 20 veryfast",
             "a_zbvideo"),
@@ -316,6 +364,10 @@ def markdown(r: dict[str, object]) -> str:
         row("(d) zbvideo correct 1080p λ = 0 cubic, libx264 crf 20 veryfast", "d_zbvideo_x264"),
         row("(d) ffmpeg -vf v360 cubic + the same libx264 encode", "d_ffmpeg_x264"),
         row("(d, floor) ffmpeg transcode of zbvideo's λ = 0 output", "d_floor"),
+        row(f"(e) zbvideo correct 1080p 10-bit PQ FFV1 --null, λ = 0.5, cubic, "
+            f"{fr['1080p']} frames (signal)", "e_signal"),
+        row("(e) the same with --resample-in linear", "e_linear"),
+        row("(e, shared) ffmpeg decode only of the PQ clip, -f null", "e_decode"),
     ]
     lines = [x for x in rows if x is not None] + [""]
     if ra is not None:
@@ -346,6 +398,14 @@ def markdown(r: dict[str, object]) -> str:
         if r.get(key) is not None:
             x, lo, hi, cpu = r[key]  # type: ignore[misc, index]
             lines.append("- " + label.format(x=x, lo=lo, hi=hi, cpu=cpu))
+    if r.get("ratio_e_linear_over_signal") is not None:
+        x, lo, hi, cpu = r["ratio_e_linear_over_signal"]  # type: ignore[misc, index]
+        lines.append(f"- (e) linear / signal time: {x:.2f}× (range {lo:.2f}–{hi:.2f}; CPU "
+                     f"{cpu:.2f}×)")
+        less = r.get("ratio_e_linear_over_signal_less_decode")
+        if less is not None:
+            lines.append(f"  - CPU, start-up and decode ({less[1]:.2f} s) taken off both: "
+                         f"{less[0]:.2f}×; goal ≤ 3×")
     if r.get("output_sizes"):
         lines.append("- output checked (width, height, frames): " + ", ".join(
             f"{k} {v}" for k, v in r["output_sizes"].items()))  # type: ignore[union-attr]
@@ -355,7 +415,8 @@ def markdown(r: dict[str, object]) -> str:
         f"the end {', '.join(f'{x:.1f}' for x in m['load_average_at_end'])}), Python "
         f"{m['python']}, PyAV {m['pyav']} (FFmpeg {m['pyav_ffmpeg']}), CLI {m['ffmpeg_cli']}.",
         f"{r['reps']} interleaved repetitions of each command; times are whole-process wall "
-        "times (zbvideo's include interpreter start and imports).",
+        "and CPU times (zbvideo's include interpreter start and imports); the load column "
+        "is the machine's 1-minute load average as each run started.",
         "",
         f"v360 filters: `{r['v360']}` (b), `{r['v360_hd']}` (d)",
     ]
@@ -370,7 +431,10 @@ def main() -> None:
     p.add_argument("--workdir", help="keep the generated clips here (reused when present)")
     p.add_argument("--markdown", help="write the results table to this file")
     p.add_argument("--json", help="write all results as JSON to this file")
-    p.add_argument("--only", choices=["a", "b"], help="run only comparison (a) or (b)")
+    p.add_argument("--only", choices=["a", "b", "e"],
+                   help="run only comparison (a) (with (d)), (b) or (e)")
+    p.add_argument("--no-profile", dest="profile", action="store_false",
+                   help="skip the per-frame CPU profile (benchmarks/remap_profile.py)")
     p.add_argument("--make-clip", nargs=4, metavar=("PATH", "W", "H", "N"),
                    help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -380,6 +444,13 @@ def main() -> None:
         return
     r = bench(args)
     md = markdown(r)
+    if args.profile:  # the remap stage per frame, in a child process (its own CPU clock)
+        with tempfile.TemporaryDirectory() as tmp:
+            prof = Path(tmp) / "profile.md"
+            subprocess.run([sys.executable, str(Path(__file__).with_name("remap_profile.py")),
+                            "--markdown", str(prof)], check=True, stdout=subprocess.DEVNULL)
+            md += ("\n### Per-frame CPU profile of the remap stage "
+                   "(`benchmarks/remap_profile.py`)\n\n" + prof.read_text())
     sys.stdout.write(md)
     if args.markdown:
         Path(args.markdown).write_text(md)
