@@ -483,3 +483,13 @@ def test_zbvideo_bench_reports_linear_mode(capsys: pytest.CaptureFixture[str]) -
     modes = doc["resample_modes"]
     assert (modes["width"], modes["height"]) == (48, 32)
     assert modes["linear_ms"] > 0 and modes["slowdown"] > 0
+
+
+def test_bench_resample_modes_reports_cpu_of_each_mode() -> None:
+    from zbvideo.color.bench import bench_resample_modes
+
+    r = bench_resample_modes(size=(64, 36), runs=2)
+    assert set(r["cpu_ms"]) == {"signal", "linear", "linear_ocio"}
+    assert all(v >= 0 for v in r["cpu_ms"].values())
+    assert r["transfer"] == "ocio"  # 64x36 is below the tables' size threshold
+    assert r["cpu_ms"]["signal"] > 0 and r["slowdown_cpu"] > 0 and r["slowdown_cpu_ocio"] > 0

@@ -130,7 +130,11 @@ def run(args: argparse.Namespace) -> int:
             sys.stdout.write(
                 f"--resample-in at {modes['width']}x{modes['height']} {modes['pix_fmt']} PQ, "
                 f"{modes['interp']}: signal {modes['signal_ms']:g} ms/frame, linear "
-                f"{modes['linear_ms']:g} ms/frame ({modes['slowdown']:g}x; {steps} ms)\n")
+                f"{modes['linear_ms']:g} ms/frame ({modes['slowdown']:g}x; {steps} ms); CPU "
+                f"ms/frame: signal {modes['cpu_ms']['signal']:g}, linear "
+                f"{modes['cpu_ms']['linear']:g} ({modes['slowdown_cpu']:g}x, transfer "
+                f"{modes['transfer']}), linear through OCIO alone "
+                f"{modes['cpu_ms']['linear_ocio']:g} ({modes['slowdown_cpu_ocio']:g}x)\n")
         if target is not None:
             sys.stdout.write(f"plot: {target}\n")
     return 0

@@ -3,8 +3,9 @@
 :func:`bench_resample_modes` times both warpers on the same in-memory frame
 (no decode, no encode: the remap stage alone), a synthetic picture in the
 given pixel format and colour tags, and reports milliseconds per frame
-(median of the runs), frames per second and the slowdown of linear mode,
-plus the split of linear mode's time between its steps.
+(median of the interleaved runs, wall and CPU time), frames per second and the
+slowdown of linear mode (with its transfer tables, and through OCIO's processors
+alone), plus the split of linear mode's time between its steps.
 """
 
 from __future__ import annotations
@@ -80,10 +81,13 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
     Returns
     -------
     dict
-        ``signal_ms``, ``linear_ms`` (median ms per frame), ``signal_fps``,
+        ``signal_ms``, ``linear_ms`` (median wall ms per frame), ``signal_fps``,
         ``linear_fps``, ``slowdown`` (linear / signal), ``steps_ms`` (linear
         mode's steps: ``to_rgb``, ``to_linear``, ``remap``, ``from_linear``,
-        ``to_planes``) and the setup (size, format, colour spaces).
+        ``to_planes``), ``transfer`` (``tables`` or ``ocio``), ``cpu_ms`` (median CPU
+        ms per frame of ``signal``, ``linear`` and ``linear_ocio``: linear mode through
+        OCIO's processors, no tables), ``slowdown_cpu`` and ``slowdown_cpu_ocio``
+        (their CPU ratios to signal) and the setup (size, format, colour spaces).
     """
     w, h = size
     frame = _frame(w, h, pix_fmt, tags)
@@ -94,8 +98,23 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
     lin = LinearFrameWarper(fmt, *sizes, interp, "left", tags=tags)
     for warper in (sig, lin):  # the warpers take their grids from outside
         warper.set_grids({k: build_grid(tf, lay) for k, lay in warper.layouts.items()})
-    signal_ms = _median_ms(lambda: sig.warp(frame), runs)
-    linear_ms = _median_ms(lambda: lin.warp(frame), runs)
+    ocio = LinearFrameWarper(fmt, *sizes, interp, "left", tags=tags, tables=False)
+    ocio.set_grids({k: build_grid(tf, lay) for k, lay in ocio.layouts.items()})
+    # Interleaved, so a change of machine load hits every mode alike; wall and CPU time.
+    modes = {"signal": sig, "linear": lin, "linear_ocio": ocio}
+    wall: dict[str, list[float]] = {k: [] for k in modes}
+    cpu: dict[str, list[float]] = {k: [] for k in modes}
+    for warper in modes.values():
+        warper.warp(frame)  # warm-up (first-use allocations, OpenCV/OCIO thread pools)
+    for _ in range(runs):
+        for name, warper in modes.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            warper.warp(frame)
+            wall[name].append(1000.0 * (time.perf_counter() - t0))
+            cpu[name].append(1000.0 * (time.process_time() - c0))
+    med = {k: statistics.median(v) for k, v in wall.items()}
+    med_cpu = {k: statistics.median(v) for k, v in cpu.items()}
+    signal_ms, linear_ms = med["signal"], med["linear"]
 
     # The steps of linear mode, timed one by one on the same data.
     planes = [plane_view(frame, p, w, h) for p in fmt.planes]
@@ -141,4 +160,7 @@ def bench_resample_modes(size: tuple[int, int] = (1920, 1080), pix_fmt: str = "y
         "signal_fps": round(1000.0 / signal_ms, 2), "linear_fps": round(1000.0 / linear_ms, 2),
         "slowdown": round(linear_ms / signal_ms, 2), "steps_ms": steps,
         "transfer": "tables" if lin.tables is not None else "ocio",
+        "cpu_ms": {k: round(v, 2) for k, v in med_cpu.items()},
+        "slowdown_cpu": round(med_cpu["linear"] / med_cpu["signal"], 2),
+        "slowdown_cpu_ocio": round(med_cpu["linear_ocio"] / med_cpu["signal"], 2),
     }
