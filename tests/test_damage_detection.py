@@ -146,3 +146,23 @@ def test_a_clean_file_reports_no_damage(tmp_path: Path) -> None:
     finally:
         src.close()
     assert len(frames) == 8 and not seen
+
+
+def test_a_message_logged_in_two_calls_is_never_split(crc_damage: tuple[Path, int]) -> None:
+    """FFV1 logs "slice CRC mismatch X!" and "at T seconds\\n" in two calls from a
+    decoding thread; under load a take() fell between them and the abort named a later
+    packet instead of the cited time. Simulated here by appending the two parts around a
+    take(), on the capture of a real decode (so PyAV's own line breaks are used)."""
+    from zbvideo.io.decode import _LibavDamage
+
+    with av.open(str(crc_damage[0])) as c, _LibavDamage("matroska", "ffv1") as logs:
+        list(c.decode(c.streams.video[0]))
+        real = [m for _, name, m in logs.logs if name == "ffv1"]
+        assert real and real[-1].endswith("\n")  # PyAV keeps libav's line break
+        logs.take(final=True)
+        logs.logs.append((av.logging.ERROR, "ffv1", "slice CRC mismatch 1234ABCD!"))
+        assert logs.take() == {}  # the line has not ended: held back
+        logs.logs.append((av.logging.ERROR, "ffv1", "at 0.480000 seconds\n"))
+        assert logs.take() == {"decoder": "slice CRC mismatch 1234ABCD! at 0.480000 seconds"}
+        logs.logs.append((av.logging.ERROR, "ffv1", "no line break yet"))
+        assert logs.take(final=True) == {"decoder": "no line break yet"}

@@ -102,6 +102,7 @@ class _LibavDamage:
         self._av = av.logging
         self._sources = {format_name: "demuxer", codec_name: "decoder"}
         self._seen = 0
+        self._partial: dict[str, list[str]] = {}  # per source: parts of unended messages
 
     def __enter__(self) -> _LibavDamage:
         self._level = self._av.get_level()
@@ -117,17 +118,30 @@ class _LibavDamage:
         # a TypeError traceback. AV_LOG_QUIET (-8) drops every message just the same.
         self._av.set_level(_AV_LOG_QUIET if self._level is None else self._level)
 
-    def take(self) -> dict[str, str]:
+    def take(self, final: bool = False) -> dict[str, str]:
         """The new messages since the last call, joined per source: ``"demuxer"`` and
-        ``"decoder"`` (a key is present only when that source said something)."""
+        ``"decoder"`` (a key is present only when that source said something).
+
+        libav ends a message with a line break, and some messages come in several log
+        calls (FFV1: ``"slice CRC mismatch X!"``, then ``"at T seconds\n"``), which a
+        decoding thread may log on either side of a call here. A message whose line has
+        not ended yet is kept for the next call, so its parts are never split; with
+        ``final`` (the last call, after the decoder's flush) everything is returned.
+        """
         new = self.logs[self._seen:]
         self._seen += len(new)
-        said: dict[str, list[str]] = {}
         for level, name, msg in new:
             source = self._sources.get(name)
             if source is not None and level <= self._av.ERROR:
-                said.setdefault(source, []).append(" ".join(msg.split()))
-        return {k: " ".join(v) for k, v in said.items()}
+                self._partial.setdefault(source, []).append(msg)
+        said: dict[str, str] = {}
+        for source, parts in list(self._partial.items()):
+            ended = [i for i, part in enumerate(parts) if part.endswith("\n")]
+            done = len(parts) if final else (ended[-1] + 1 if ended else 0)
+            if done:
+                said[source] = " ".join(" ".join(part.split()) for part in parts[:done])
+                self._partial[source] = parts[done:]
+        return said
 
 
 _AT_SECONDS = re.compile(r"\bat (\d+(?:\.\d+)?) seconds\b")
@@ -270,7 +284,7 @@ class _DamageTracker:
         except av.error.EOFError:
             return []
         except av.error.FFmpegError as exc:
-            logs.take()  # the error says it
+            logs.take(final=True)  # the error says it
             at = "" if packet is None or packet.pts is None else (
                 f" (packet pts {packet.pts}, {self.source._seconds(packet.pts)} s)")
             self.skip(None if packet is None else packet.pts,
@@ -478,7 +492,7 @@ class VideoSource:
                 # PyAV's demux ends with a flush packet; this is a safety net.
                 track.decoder_said(logs.take(), prev)
                 frames = track.decode(None, logs)
-                track.decoder_said(logs.take(), prev)
+                track.decoder_said(logs.take(final=True), prev)
                 yield from (("frame", f) for f in frames if track.accept(f))
                 track.finish()
             track.report(on_warning)
