@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
                    help="address to listen on (default 127.0.0.1, this machine only)")
     p.add_argument("--plan", action="store_true",
-                   help="offer the plan's detections as an overlay")
+                   help="plan the clip as `zbvideo plan` does (in the background) and offer its "
+                        "detections as an overlay")
     p.set_defaults(func=run, _actions=tuple(p._actions))
 
 

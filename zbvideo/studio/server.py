@@ -42,8 +42,8 @@ from typing import Any, TextIO
 from urllib.parse import parse_qsl, urlsplit
 
 from zbvideo.errors import InvalidArgumentError, ZbVideoError
-from zbvideo.studio.plan import plan_detections
-from zbvideo.studio.session import StudioSession, parse_keys, parse_view
+from zbvideo.studio.plan import PlanOverlay
+from zbvideo.studio.session import StudioSession, View, parse_keys, parse_view
 
 __all__ = ["MAX_BODY", "StudioServer", "make_server", "serve"]
 
@@ -140,6 +140,8 @@ class StudioServer(ThreadingHTTPServer):
         self.plan = plan
         self.log = log
         self._log_lock = threading.Lock()
+        self._overlay_lock = threading.Lock()
+        self._overlay: PlanOverlay | None = None
         self.address_family = socket.AF_INET6 if ":" in host else socket.AF_INET
         super().__init__((host, port), _Handler)
         self.host = host
@@ -151,6 +153,8 @@ class StudioServer(ThreadingHTTPServer):
         self.static = {route: (resources.files("zbvideo.studio").joinpath("static", name)
                                .read_bytes(), ctype)
                        for route, (name, ctype) in _STATIC.items()}
+        if plan:  # started now, in the background: ready by the time the page asks
+            self.overlay().start()
 
     @property
     def url(self) -> str:
@@ -159,6 +163,15 @@ class StudioServer(ThreadingHTTPServer):
         if ipaddress.ip_address(self.host).is_unspecified:
             h = "127.0.0.1"
         return f"http://{h}:{self.port}/?token={self.token}"
+
+    def overlay(self) -> PlanOverlay:
+        """The session's plan (made once, on first use; thread-safe)."""
+        with self._overlay_lock:
+            if self._overlay is None:
+                sess = self.session
+                self._overlay = PlanOverlay(sess.src, sess.correction(View()),
+                                            mu=sess.settings.get("mu"), note=self.note)
+            return self._overlay
 
     def note(self, line: str) -> None:
         """Write one line to the log (stderr by default)."""
@@ -340,7 +353,7 @@ class _Handler(BaseHTTPRequestHandler):
                                        "detections"})
             else:
                 view = parse_view({"t": query.get("t", "0")})
-                self._json(plan_detections(s.session.src, view.at))
+                self._json(s.overlay().detections(view.at))
         else:  # pragma: no cover - _checked only lets table routes through
             raise Refused(404, "no such page")
 

@@ -325,13 +325,14 @@ function drawGrid() {
     }
   }
 }
-let planItems = [];
+let planItems = [], planRetry = 0;
 async function loadPlan() {
   planItems = [];
   if (!S.plan) { $("planMsg").textContent = ""; drawPlan(); return; }
   try {
     const p = await api("/api/plan?" + new URLSearchParams({ t: frameTime(S.frame) }));
     planItems = p.items; $("planMsg").textContent = p.message;
+    if (p.pending) { clearTimeout(planRetry); planRetry = setTimeout(loadPlan, 2000); }
   } catch (e) { $("planMsg").textContent = e.message; }
   drawPlan();
 }
