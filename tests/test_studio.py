@@ -18,7 +18,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from fractions import Fraction
@@ -31,10 +30,11 @@ from conftest import ZBVIDEO
 from hypothesis import given
 from hypothesis import strategies as st
 from media import make_clip
+from studio_support import running_studio
 
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.keyframes import Keyframes
-from zbvideo.studio import make_server, open_studio
+from zbvideo.studio import open_studio
 from zbvideo.studio.plan import check_detections, plan_detections
 from zbvideo.studio.server import MAX_BODY, StudioServer
 from zbvideo.studio.session import (
@@ -60,19 +60,8 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def studio(clip: Path, tmp_path: Path) -> Iterator[tuple[StudioServer, io.StringIO, Path]]:
     """A running server (its refusal log, its --save path)."""
     save = tmp_path / "keys.toml"
-    session = open_studio(clip, {"hfov": float(HFOV)}, save=save, flags=["--hfov", HFOV])
-    log = io.StringIO()
-    server = make_server(session, "127.0.0.1", 0, log=log)
-    th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},
-                          daemon=True)
-    th.start()
-    try:
+    with running_studio(clip, save, HFOV) as (server, log):
         yield server, log, save
-    finally:
-        server.shutdown()
-        server.server_close()
-        session.close()
-        th.join(5)
 
 
 def request(server: StudioServer, method: str, path: str, *, token: bool | str = True,

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import http.client
 import io
-import threading
+import os
 from collections.abc import Iterator
 from fractions import Fraction
 from pathlib import Path
@@ -25,11 +25,14 @@ from urllib.parse import parse_qs, urlsplit
 import pytest
 from browser import chrome, have_browser
 from media import make_clip
+from studio_support import running_studio
 
 from zbvideo.keyframes import Keyframes
-from zbvideo.studio import make_server, open_studio
 
 if not have_browser():
+    if os.environ.get("ZBVIDEO_REQUIRE_BROWSER"):  # set by .ci/run, which installs them
+        raise RuntimeError("the studio's browser test needs Debian's chromium and "
+                           "chromium-driver and selenium, and they are missing")
     pytest.skip("needs Debian's chromium and chromium-driver and selenium (see .ci/run)",
                 allow_module_level=True)
 
@@ -50,25 +53,16 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture()
 def page(clip: Path, tmp_path: Path) -> Iterator[tuple[object, object, Path, io.StringIO]]:
     save = tmp_path / "keys.toml"
-    session = open_studio(clip, {"hfov": float(HFOV)}, save=save, flags=["--hfov", HFOV])
-    log = io.StringIO()
-    server = make_server(session, "127.0.0.1", 0, log=log)
-    th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},
-                          daemon=True)
-    th.start()
-    driver = chrome(tmp_path / "chrome")
-    try:
-        driver.get(server.url)
-        WebDriverWait(driver, 60).until(
-            lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
-        shown(driver)
-        yield driver, server, save, log
-    finally:
-        driver.quit()
-        server.shutdown()
-        server.server_close()
-        session.close()
-        th.join(5)
+    with running_studio(clip, save, HFOV) as (server, log):
+        driver = chrome(tmp_path / "chrome")
+        try:
+            driver.get(server.url)
+            WebDriverWait(driver, 60).until(
+                lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+            shown(driver)
+            yield driver, server, save, log
+        finally:
+            driver.quit()
 
 
 def shown(driver: object) -> str:

@@ -364,6 +364,33 @@ def fold_limit(slope: Callable[[F64], F64], cap: float) -> float:
     return float(root)
 
 
+#: Largest image radius (focal lengths) a model with a projective denominator describes:
+#: where the denominator nears 0 the radius grows without bound; no picture reaches this.
+RD_CAP = 1e4
+
+
+def denominator_limit(model: LensModel, denominator: Callable[[F64], F64], cap: float) -> float:
+    """First angle in ``[0, cap]`` where ``rd`` stops increasing, the projection's
+    ``denominator`` reaches 0, or ``rd`` reaches :data:`RD_CAP` (Double Sphere, EUCM).
+
+    Parameters
+    ----------
+    model : LensModel
+        Its ``radial`` and ``radial_slope`` are used.
+    denominator : callable
+        The projection's denominator at an array of angles (float64 in, float64 out).
+    cap : float
+        The model's own largest angle (radians).
+    """
+
+    def slope(theta: F64) -> F64:
+        with np.errstate(invalid="ignore"):
+            ok = (denominator(theta) > 0.0) & (model.radial(theta) < RD_CAP)
+        return np.where(ok, model.radial_slope(theta), -1.0)
+
+    return fold_limit(slope, cap)
+
+
 # -- the registry ------------------------------------------------------------------------------
 _MODELS: dict[str, type[LensModel]] = {}
 

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from zbvideo.errors import GeometryError
-from zbvideo.geometry.lens.base import F64, LensModel, fold_limit, register
+from zbvideo.geometry.lens.base import F64, LensModel, denominator_limit, register
 
 #: Largest ray angle examined (just short of 180°, so that rd stays finite).
 _CAP = math.pi * (1.0 - 1e-6)
@@ -64,7 +64,7 @@ class DoubleSphere(LensModel):
         cap = _CAP if w2 >= 1.0 else min(_CAP, math.acos(max(-w2, -1.0)))
         # Strictly inside the boundary (there the image radius stops growing), and never
         # past a fold of rd(θ) (none for valid parameters; the check costs little).
-        return _limit(self, cap * (1.0 - 1e-9))
+        return denominator_limit(self, lambda th: self._den(th)[3], cap * (1.0 - 1e-9))
 
     def _den(self, theta: F64) -> tuple[F64, F64, F64, F64]:
         xi, alpha = self.params
@@ -95,20 +95,3 @@ class DoubleSphere(LensModel):
         th = np.arctan2(k * rd, k * mz - xi)
         return np.clip(np.where(rd > 0, th, 0.0), 0.0, self.theta_limit)
 
-
-#: Largest image radius described (focal lengths): where the denominator nears 0 the
-#: radius grows without bound; no picture reaches this far.
-RD_CAP = 1e4
-
-
-def _limit(model: DoubleSphere, cap: float) -> float:
-    """First angle in ``[0, cap]`` where ``rd`` stops increasing, its denominator reaches 0
-    or ``rd`` reaches :data:`RD_CAP`."""
-
-    def slope(theta: F64) -> F64:
-        den = model._den(theta)[3]
-        with np.errstate(invalid="ignore"):
-            ok = (den > 0.0) & (model.radial(theta) < RD_CAP)
-        return np.where(ok, model.radial_slope(theta), -1.0)
-
-    return fold_limit(slope, cap)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from zbvideo.errors import GeometryError
-from zbvideo.geometry.lens.base import F64, LensModel, fold_limit, register
+from zbvideo.geometry.lens.base import F64, LensModel, denominator_limit, register
 
 #: Largest ray angle examined (just short of 180°, so that rd stays finite).
 _CAP = math.pi * (1.0 - 1e-6)
@@ -53,7 +53,7 @@ class EnhancedUnified(LensModel):
         cap = _CAP
         if w < 1.0:
             cap = min(cap, math.pi / 2 + math.atan(w * math.sqrt(beta) / math.sqrt(1.0 - w * w)))
-        return _limit(self, cap * (1.0 - 1e-9))
+        return denominator_limit(self, lambda th: self._den(th)[3], cap * (1.0 - 1e-9))
 
     def _den(self, theta: F64) -> tuple[F64, F64, F64, F64]:
         alpha, beta = self.params
@@ -85,20 +85,3 @@ class EnhancedUnified(LensModel):
         th = np.arctan2(rd, mz)
         return np.clip(np.where(rd > 0, th, 0.0), 0.0, self.theta_limit)
 
-
-#: Largest image radius described (focal lengths): where the denominator nears 0 the
-#: radius grows without bound; no picture reaches this far.
-RD_CAP = 1e4
-
-
-def _limit(model: EnhancedUnified, cap: float) -> float:
-    """First angle in ``[0, cap]`` where ``rd`` stops increasing, its denominator reaches 0
-    or ``rd`` reaches :data:`RD_CAP`."""
-
-    def slope(theta: F64) -> F64:
-        den = model._den(theta)[3]
-        with np.errstate(invalid="ignore"):
-            ok = (den > 0.0) & (model.radial(theta) < RD_CAP)
-        return np.where(ok, model.radial_slope(theta), -1.0)
-
-    return fold_limit(slope, cap)

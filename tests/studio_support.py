@@ -1,0 +1,31 @@
+"""A studio server running on a free loopback port in a thread (the studio's tests)."""
+
+from __future__ import annotations
+
+import io
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from zbvideo.studio import StudioServer, make_server, open_studio
+
+
+@contextmanager
+def running_studio(clip: Path, save: Path,
+                   hfov: str) -> Iterator[tuple[StudioServer, io.StringIO]]:
+    """Open ``clip`` at ``--hfov hfov`` with ``--save save`` and serve it until the block
+    ends; yields the server and its refusal log."""
+    session = open_studio(clip, {"hfov": float(hfov)}, save=save, flags=["--hfov", hfov])
+    log = io.StringIO()
+    server = make_server(session, "127.0.0.1", 0, log=log)
+    th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},
+                          daemon=True)
+    th.start()
+    try:
+        yield server, log
+    finally:
+        server.shutdown()
+        server.server_close()
+        session.close()
+        th.join(5)
