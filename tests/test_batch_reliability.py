@@ -117,8 +117,15 @@ def test_kill_9_of_batch_stops_its_workers_and_the_rerun_completes(tmp_path: Pat
     d = _shoot(tmp_path, n=2, frames=60)
     out = d / "out"
     proc = _start(d)
-    _wait_for(lambda: _temps(out), proc)
-    workers = worker_pids(proc.pid)
+    workers: list[int] = []
+
+    def working() -> bool:
+        # A worker is running and writing its part file (the manifest's own ".tmp" comes
+        # from the parent before any worker starts: waiting for any temp file raced).
+        workers[:] = worker_pids(proc.pid)
+        return bool(workers) and any("zbvideo-part" in p.name for p in _temps(out))
+
+    _wait_for(working, proc)
     assert workers
     proc.kill()
     proc.communicate(timeout=30)
