@@ -12,13 +12,13 @@ from zbvideo.studio import StudioServer, make_server, open_studio
 
 
 @contextmanager
-def running_studio(clip: Path, save: Path,
-                   hfov: str) -> Iterator[tuple[StudioServer, io.StringIO]]:
-    """Open ``clip`` at ``--hfov hfov`` with ``--save save`` and serve it until the block
-    ends; yields the server and its refusal log."""
-    session = open_studio(clip, {"hfov": float(hfov)}, save=save, flags=["--hfov", hfov])
+def running_studio(clip: Path, hfov: float | str, save: Path | None = None,
+                   plan: bool = False) -> Iterator[tuple[StudioServer, io.StringIO]]:
+    """Open ``clip`` at ``--hfov hfov`` (with ``--save save``, ``--plan``) and serve it
+    until the block ends; yields the server and its refusal log."""
+    session = open_studio(clip, {"hfov": float(hfov)}, save=save, flags=["--hfov", str(hfov)])
     log = io.StringIO()
-    server = make_server(session, "127.0.0.1", 0, log=log)
+    server = make_server(session, "127.0.0.1", 0, plan=plan, log=log)
     th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},
                           daemon=True)
     th.start()

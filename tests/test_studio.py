@@ -60,7 +60,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def studio(clip: Path, tmp_path: Path) -> Iterator[tuple[StudioServer, io.StringIO, Path]]:
     """A running server (its refusal log, its --save path)."""
     save = tmp_path / "keys.toml"
-    with running_studio(clip, save, HFOV) as (server, log):
+    with running_studio(clip, HFOV, save) as (server, log):
         yield server, log, save
 
 

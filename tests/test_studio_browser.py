@@ -53,7 +53,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture()
 def page(clip: Path, tmp_path: Path) -> Iterator[tuple[object, object, Path, io.StringIO]]:
     save = tmp_path / "keys.toml"
-    with running_studio(clip, save, HFOV) as (server, log):
+    with running_studio(clip, HFOV, save) as (server, log):
         driver = chrome(tmp_path / "chrome")
         try:
             driver.get(server.url)

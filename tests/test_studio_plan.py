@@ -19,12 +19,12 @@ from pathlib import Path
 import av
 import numpy as np
 import pytest
+from studio_support import running_studio
 from test_studio import request
 
 from zbvideo.plan import plan_clip
 from zbvideo.plan.evidence import Evidence, FrameEvidence, SceneObject, Segment, Shot
 from zbvideo.settings import CameraSpec, Correction
-from zbvideo.studio import make_server, open_studio
 from zbvideo.studio.plan import PlanOverlay, frame_items, nearest_frame
 from zbvideo.studio.server import StudioServer
 from zbvideo.synth import Plank, Scene, Sphere
@@ -67,19 +67,8 @@ def evidence(clip: Path) -> Evidence:
 
 
 def _serve(clip: Path, plan: bool) -> Iterator[tuple[StudioServer, io.StringIO]]:
-    session = open_studio(clip, {"hfov": HFOV}, flags=["--hfov", str(HFOV)])
-    log = io.StringIO()
-    server = make_server(session, "127.0.0.1", 0, plan=plan, log=log)
-    th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},
-                          daemon=True)
-    th.start()
-    try:
-        yield server, log
-    finally:
-        server.shutdown()
-        server.server_close()
-        session.close()
-        th.join(5)
+    with running_studio(clip, HFOV, plan=plan) as served:
+        yield served
 
 
 @pytest.fixture(scope="module")
