@@ -314,15 +314,9 @@ class StudioSession:
     def page_settings(self, view: View) -> dict[str, Any]:
         """The flat settings of a view: the command line's, with the page's over them."""
         s = {k: v for k, v in self.settings.items() if k not in ("lambda", "lambda_at", "mu")}
-        if view.mu is not None:
-            s["mu"] = view.mu
-        elif view.directions:
-            s["lambda_at"] = LambdaField.from_pairs(view.directions)
-        elif view.lam is not None:
-            s["lambda"] = view.lam
-        else:  # the command line's λ
-            s.update({k: self.settings[k] for k in ("lambda", "lambda_at", "mu")
-                      if k in self.settings})
+        # The page's λ, else the command line's.
+        s.update(_view_lambda(view) or {k: self.settings[k] for k in ("lambda", "lambda_at", "mu")
+                                         if k in self.settings})
         if view.framing is not None:
             s["framing"] = view.framing
         if view.interp is not None:
@@ -473,12 +467,8 @@ class StudioSession:
         page: dict[str, Any] = {"framing": view.framing, "interp": view.interp}
         if view.keys:
             args += ["--keyframes", str(self.save) if self.save is not None else "KEYS.toml"]
-        elif view.mu is not None:
-            page["mu"] = view.mu
-        elif view.directions:
-            page["lambda_at"] = LambdaField.from_pairs(view.directions)
-        elif view.lam is not None:
-            page["lambda"] = view.lam
+        else:
+            page.update(_view_lambda(view))
         return shlex.join(args + _settings_flags(page))
 
     # -- save ------------------------------------------------------------------------------
@@ -542,6 +532,18 @@ def check_save(save: str | Path, src: Path) -> Path:
         raise InvalidArgumentError(f"--save: the directory {parent} does not exist: create it "
                                    "or give another path", filename=p)
     return p
+
+
+def _view_lambda(view: View) -> dict[str, Any]:
+    """The λ setting a view names, by the page's precedence (μ, then directions, then one
+    λ), as a settings entry; empty when the view names none."""
+    if view.mu is not None:
+        return {"mu": view.mu}
+    if view.directions:
+        return {"lambda_at": LambdaField.from_pairs(view.directions)}
+    if view.lam is not None:
+        return {"lambda": view.lam}
+    return {}
 
 
 def open_studio(src: str | Path, settings: Mapping[str, Any], *,
