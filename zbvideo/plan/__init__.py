@@ -32,11 +32,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.errors import InputFileError, InvalidArgumentError
-from zbvideo.geometry.camera import Camera
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.keyframes import Keyframes
 from zbvideo.plan.evidence import Evidence, FrameEvidence, SceneObject, Segment, Shot
 from zbvideo.plan.score import Problem
+from zbvideo.plan.views import MARGIN, Plane, View, Views, make_views
 from zbvideo.settings import Correction
 
 __all__ = ["PREFER", "Evidence", "PlanResult", "plan_clip", "plan_image"]
@@ -79,10 +79,13 @@ class PlanResult:
     comments : list of str
         One comment per key of :attr:`keyframes`.
     pictures : dict of int to numpy.ndarray
-        The analysed pictures (BGR uint8, analysis size, rectilinear) of the first frame
-        of up to three shots, by frame index (for reports; not in the evidence).
-    plane : object
-        How analysis pixels map to the rectilinear plane (internal; used by
+        The analysed pictures (BGR uint8, the source reduced to the analysis size) of the
+        first frame of up to three shots, by frame index (for reports; not in the
+        evidence).
+    views : Views
+        The plane and the two analysis views (internal; used by reports).
+    transform : ViewTransform or None
+        The correction at the analysis size (its λ replaced by each shot's field in
         :meth:`corrected`).
     """
 
@@ -91,18 +94,24 @@ class PlanResult:
     fields: list[LambdaField] = field(default_factory=list)
     comments: list[str] = field(default_factory=list)
     pictures: dict[int, NDArray[np.uint8]] = field(default_factory=dict, repr=False)
-    plane: Any = field(default=None, repr=False)
+    views: Any = field(default=None, repr=False)
+    transform: Any = field(default=None, repr=False)
+
+    @property
+    def plane(self) -> Any:
+        """The rectilinear plane of the analysis (:class:`~zbvideo.plan.views.Plane`)."""
+        return self.views.plane
 
     def corrected(self, index: int) -> NDArray[np.uint8]:
         """The analysed picture of frame ``index`` (a key of :attr:`pictures`) corrected
-        with the λ planned for it (analysis size, rectilinear input)."""
-        from zbvideo.geometry.transform import ViewTransform
+        with the λ planned for it: the correction itself (lens, framing) at the analysis
+        size."""
         from zbvideo.maps.static import build_grid
         from zbvideo.settings import apply_grid
         from zbvideo.warp import Interp
 
         shot = next(s for s in self.evidence.shots if s.first_frame <= index <= s.last_frame)
-        tf = ViewTransform(self.plane.cam, self.fields[shot.number - 1])
+        tf = dataclasses.replace(self.transform, lam=self.fields[shot.number - 1])
         return apply_grid(self.pictures[index], build_grid(tf), Interp.LINEAR)
 
     @property
@@ -141,101 +150,113 @@ def _decimal(t: Fraction | None) -> str:
     return f"{float(t):.6f}".rstrip("0").rstrip(".") if t else "0.0"
 
 
-# -- the analysis plane -----------------------------------------------------------------------
-@dataclass(frozen=True)
-class _Plane:
-    """How analysis pixels relate to the rectilinear plane and to source pixels."""
-
-    cam: Camera          # rectilinear camera of the analysis picture
-    R: float             # its corner radius (tan Θ)
-    scale: float         # source pixels per analysis pixel
-    lens: Any = None     # the source lens at full size (None: perspective input)
-    grid: Any = None     # analysis-size remap to the rectilinear picture (lens only)
-
-    def to_plane(self, u: NDArray[np.float64], v: NDArray[np.float64]
-                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        c = self.cam
-        return (np.asarray(u) - c.cx) / c.fx, (np.asarray(v) - c.cy) / c.fy
-
-    def to_source(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Plane points → source pixels, shape (n, 2)."""
-        x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
-        if self.lens is None:
-            c = self.cam
-            return np.stack([(c.cx + c.fx * x) * self.scale + (self.scale - 1) / 2,
-                             (c.cy + c.fy * y) * self.scale + (self.scale - 1) / 2], axis=-1)
-        r = np.hypot(x, y)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cs, sn = np.where(r > 0, x / r, 1.0), np.where(r > 0, y / r, 0.0)
-        u, v = self.lens.project(np.arctan(r), cs, sn)
-        return np.stack([u, v], axis=-1)
-
-
-def _plane(correction: Correction, width: int, height: int, aw: int, ah: int,
-           pixel_aspect: float = 1.0) -> _Plane:
-    """The analysis plane of a ``width × height`` source analysed at ``aw × ah``."""
-    if correction.lens is None:
-        cam = correction.camera.resolve(width, height, pixel_aspect).scaled(aw, ah)
-        return _Plane(cam, cam.corner_radius(), width / aw)
-    from zbvideo.geometry.transform import ViewTransform
-    from zbvideo.maps.static import build_grid
-
-    small = correction.lens.lens_for(aw, ah)
-    theta = small.corner_theta()
-    if not theta < math.radians(85.0):
-        raise InvalidArgumentError(
-            f"the lens's picture reaches {math.degrees(2 * theta):.0f}° across: it has no "
-            "rectilinear picture to analyse and only λ = 0 is defined there; give --lambda 0")
-    cam = small.camera()
-    tf = ViewTransform(cam, LambdaField.constant(1.0), lens=small)
-    # λ = 1 in angle form: ρ = tan θ / tan Θ, a perspective picture of focal f·R/tan Θ.
-    k = cam.corner_radius() / math.tan(theta)
-    rect = dataclasses.replace(cam, fx=cam.fx * k, fy=cam.fy * k)
-    return _Plane(rect, math.tan(theta), width / aw, correction.lens.lens_for(width, height),
-                  build_grid(tf))
-
-
-def _analysis_size(width: int, height: int, target: int) -> tuple[int, int]:
-    if width <= target:
-        return width, height
-    return target, max(2, round(height * target / width))
-
-
 # -- one picture --------------------------------------------------------------------------------
-def _detect(bgr: NDArray[np.uint8], plane: _Plane, index: int, time_s: float,
+#: Shortest part of a segment kept once clipped to the scene pixels (fraction of the diagonal).
+_MIN_CLIPPED = 0.06
+
+
+def _clip_segment(view: View, x1: float, y1: float, x2: float, y2: float
+                  ) -> tuple[float, float, float, float] | None:
+    """The longest stretch of a segment at least :data:`MARGIN` from the empty region and
+    the frame's edge (None when too short): an edge between the picture and the empty
+    region is not a scene line, and a line's end that touches it is cut off."""
+    n = max(2, int(math.hypot(x2 - x1, y2 - y1)) + 1)
+    s = np.linspace(0.0, 1.0, n)
+    ok = view.distance(x1 + (x2 - x1) * s, y1 + (y2 - y1) * s) >= MARGIN
+    if not ok.any():
+        return None
+    # Longest run of True.
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
+    starts, stops = edges[::2], edges[1::2]
+    k = int(np.argmax(stops - starts))
+    a, b = s[starts[k]], s[stops[k] - 1]
+    seg = (x1 + (x2 - x1) * a, y1 + (y2 - y1) * a, x1 + (x2 - x1) * b, y1 + (y2 - y1) * b)
+    h, w = view.dist.shape
+    if math.hypot(seg[2] - seg[0], seg[3] - seg[1]) < _MIN_CLIPPED * math.hypot(w, h):
+        return None
+    return seg
+
+
+def _boxes(found: Any, kind: str) -> list[tuple[str, float, float, float, float, float]]:
+    """Detector output as ``(kind, x, y, w, h, score)`` boxes."""
+    out = []
+    for d in found:
+        if hasattr(d, "score"):
+            out.append((getattr(d, "kind", kind) or kind, float(d.x), float(d.y), float(d.w),
+                        float(d.h), float(d.score)))
+        else:
+            x, y, w, h = (float(v) for v in d[:4])
+            out.append((kind, x, y, w, h, 1.0))
+    return out
+
+
+def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
             people: bool = True) -> FrameEvidence:
-    """Detections of one analysis picture (already rectilinear) as evidence
+    """Detections of one reduced source picture as evidence: lines on its perspective view,
+    objects on its stereographic view, nothing near the empty region or the frame's edge
     (``people=False`` leaves out the HOG people detector, the costliest)."""
     import cv2
 
     from zbvideo.plan import detect
+    from zbvideo.plan.lenshint import curved_edges
 
-    gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
-    ev = FrameEvidence(index, time_s, 0)
-    for x1, y1, x2, y2 in detect.line_segments(gray):
-        px, py = plane.to_plane(np.array([x1, x2]), np.array([y1, y2]))
+    plane = views.plane
+    lv, sv = views.lines, views.shapes
+    pic = lv.picture(small)
+    gray = cv2.cvtColor(pic, cv2.COLOR_BGR2GRAY)
+    segments: list[Segment] = []
+    objects: list[SceneObject] = []
+    straight = 0
+    for raw in detect.line_segments(gray):
+        clipped = _clip_segment(lv, *(float(v) for v in raw))
+        if clipped is None:
+            continue
+        x1, y1, x2, y2 = clipped
+        straight += 1
+        px, py = lv.to_plane(np.array([x1, x2]), np.array([y1, y2]))
         s = np.linspace(0.0, 1.0, 2 if plane.lens is None else 9)
         src = plane.to_source(px[0] + (px[1] - px[0]) * s, py[0] + (py[1] - py[0]) * s)
-        ev.segments.append(Segment(
+        segments.append(Segment(
             points=src.round(2).tolist(), plane=[[float(px[0]), float(py[0])],
                                                  [float(px[1]), float(py[1])]],
             length_px=float(math.hypot(x2 - x1, y2 - y1) * plane.scale),
             phi_deg=[_phi(px[0], py[0]), _phi(px[1], py[1])]))
-    found: list[tuple[str, float, float, float]] = []
-    for x, y, w, h in detect.faces(gray):
-        found.append(("face", x + w / 2, y + h / 2, max(w, h) / 2))
-    for x, y, w, h in detect.people(gray) if people else []:
-        found.append(("person", x + w / 2, y + h / 2, max(w, h) / 2))
-    for x, y, r in detect.blobs(bgr):
-        if not any(math.hypot(x - a, y - b) < max(r, c) for _, a, b, c in found):
-            found.append(("blob", x, y, r))
-    for kind, x, y, r in found:
-        px, py = plane.to_plane(np.array([x]), np.array([y]))
+    curved = curved_edges(gray, lv.dist >= MARGIN, (plane.cam.cx, plane.cam.cy))
+    shapes = sv.picture(small)
+    sgray = cv2.cvtColor(shapes, cv2.COLOR_BGR2GRAY)
+    valid = sv.valid
+    found = _boxes(_call(detect.faces, sgray, valid), "face")
+    if people:
+        found += _boxes(_call(detect.people, sgray, valid), "person")
+    for kind, x, y, w, h, score in _boxes(_call(detect.blobs, shapes, valid), "blob"):
+        cx, cy = x + w / 2, y + h / 2
+        if not any(math.hypot(cx - (a + c / 2), cy - (b + d / 2)) < max(w, h, c, d) / 2
+                   for _, a, b, c, d, _ in found):
+            found.append((kind, x, y, w, h, score))
+    for kind, x, y, w, h, score in found:
+        cx, cy = x + w / 2, y + h / 2
+        box_u = np.array([x, x + w, x, x + w, cx])
+        box_v = np.array([y, y, y + h, y + h, cy])
+        if np.any(sv.distance(box_u, box_v) < MARGIN):
+            continue  # touches the empty region or the frame's edge
+        px, py = sv.to_plane(np.array([cx]), np.array([cy]))
+        if not (np.isfinite(px[0]) and np.isfinite(py[0])):
+            continue
+        rad = sv.plane_radius(cx, cy, max(w, h) / 2)
         src = plane.to_source(px, py)[0]
-        ev.objects.append(SceneObject(kind, [round(float(src[0]), 2), round(float(src[1]), 2)],
-                                      float(r * plane.scale), [float(px[0]), float(py[0])],
-                                      _phi(px[0], py[0])))
-    return ev
+        objects.append(SceneObject(kind, [round(float(src[0]), 2), round(float(src[1]), 2)],
+                                      float(rad * plane.cam.fx * plane.scale),
+                                      [float(px[0]), float(py[0])], _phi(px[0], py[0]),
+                                      round(float(score), 4)))
+    return FrameEvidence(index, time_s, 0, segments, objects, curved, straight)
+
+
+def _call(fn: Any, picture: NDArray[np.uint8], valid: NDArray[np.uint8]) -> Any:
+    """A detector with the scene mask when it takes one."""
+    try:
+        return fn(picture, valid)
+    except TypeError:
+        return fn(picture)
 
 
 def _phi(x: float, y: float) -> float:
@@ -256,17 +277,18 @@ def _to_bgr8(image: NDArray) -> NDArray[np.uint8]:
     return np.ascontiguousarray(img)
 
 
-def _prepare(bgr: NDArray[np.uint8], plane: _Plane, aw: int, ah: int) -> NDArray[np.uint8]:
-    """Reduce to the analysis size and, with a lens, remap to the rectilinear picture."""
+def _analysis_size(width: int, height: int, target: int) -> tuple[int, int]:
+    if width <= target:
+        return width, height
+    return target, max(2, round(height * target / width))
+
+
+def _reduce(bgr: NDArray[np.uint8], aw: int, ah: int) -> NDArray[np.uint8]:
+    """The source picture at the analysis size (both views are made from it)."""
     import cv2
 
     if bgr.shape[1] != aw or bgr.shape[0] != ah:
         bgr = cv2.resize(bgr, (aw, ah), interpolation=cv2.INTER_AREA)
-    if plane.grid is not None:
-        from zbvideo.settings import apply_grid
-        from zbvideo.warp import Interp
-
-        bgr = apply_grid(bgr, plane.grid, Interp.LINEAR)
     return bgr
 
 
@@ -311,7 +333,8 @@ def _gather(frames: list[FrameEvidence]) -> tuple[Any, ...]:
     # Radii on the plane: the source radius over the source focal length.
     for i, o in enumerate(objs):
         obj_arr[i, 2] = o.radius
-    obj_w = np.array([_KIND_WEIGHT[o.kind] for o in objs], np.float64) / n
+    # Weighed by the detector's confidence: a doubtful detection counts for little.
+    obj_w = np.array([_KIND_WEIGHT[o.kind] * o.score for o in objs], np.float64) / n
     return seg_arr, seg_w, obj_arr, obj_w, all_segs, all_objs
 
 
@@ -332,11 +355,12 @@ def _reason(segs: list[Segment], objs: list[SceneObject], frames: int) -> str:
     return ", ".join(parts) if parts else "no long lines or compact objects"
 
 
-def _choose(frames: list[FrameEvidence], plane: _Plane, src_focal: float, mu: float,
-            default: float) -> tuple[LambdaField, float, str]:
+def _choose(frames: list[FrameEvidence], plane: Plane, src_focal: float, mu: float,
+            default: float, check: Any = None) -> tuple[LambdaField, float, str]:
     seg_arr, seg_w, obj_arr, obj_w, segs, objs = _gather(frames)
     obj_arr[:, 2] = obj_arr[:, 2] / src_focal
-    choice = Problem(plane.R, seg_arr, seg_w, obj_arr, obj_w, mu, default).solve()
+    choice = Problem(plane.R, seg_arr, seg_w, obj_arr, obj_w, mu, default,
+                     roughness=check).solve()
     return choice.field, choice.cost, _reason(segs, objs, len(frames))
 
 
@@ -387,14 +411,15 @@ def plan_image(image: NDArray, correction: Correction | None = None, *,
     correction = correction or Correction()
     h, w = image.shape[:2]
     aw, ah = _analysis_size(w, h, analysis_width)
-    plane = _plane(correction, w, h, aw, ah)
+    views = make_views(correction, w, h, aw, ah)
     m = _mu(prefer, mu)
-    default = _default_lambda(m, plane.R)
-    pic = _prepare(_to_bgr8(image), plane, aw, ah)
-    fe = _detect(pic, plane, 0, 0.0)
+    default = _default_lambda(m, views.plane.R)
+    pic = _reduce(_to_bgr8(image), aw, ah)
+    fe = _detect(pic, views, 0, 0.0)
     fe = dataclasses.replace(fe, shot=1)
     ev = Evidence(source, w, h, [aw, ah], 1, [fe], mu=m, default_lambda=default)
-    return _finish(ev, plane, [(0, 0, Fraction(0), Fraction(0))], [Fraction(0)], {0: pic})
+    return _finish(ev, views, _analysis_transform(correction, w, h, aw, ah),
+                   [(0, 0, Fraction(0), Fraction(0))], [Fraction(0)], {0: pic})
 
 
 def _content_parts(frames: list[FrameEvidence]) -> list[list[FrameEvidence]]:
@@ -430,7 +455,20 @@ def _signature(f: FrameEvidence) -> NDArray[np.float64]:
     return np.concatenate([lines / max(lines.sum(), 1e-12), objs / max(objs.sum(), 1e-12)])
 
 
-def _finish(ev: Evidence, plane: _Plane, shots: list[tuple[int, int, Fraction, Fraction]],
+def _analysis_transform(correction: Correction, w: int, h: int, aw: int, ah: int,
+                        pixel_aspect: float = 1.0) -> Any:
+    """The correction of the ``w × h`` source reduced to ``aw × ah`` (its framing, lens and
+    output aspect; no crop): the bound is measured and reports are drawn on it, with λ
+    replaced by each candidate field."""
+    c = dataclasses.replace(correction, mu=None, lam=LambdaField.constant(1.0), crop=None,
+                            out_size=None)
+    ow, oh = correction.output_size(w, h)
+    tf = c.transform(aw, ah, pixel_aspect)
+    return dataclasses.replace(tf, out_size=(aw, max(2, round(oh * aw / ow))))
+
+
+def _finish(ev: Evidence, views: Views, transform: Any,
+            shots: list[tuple[int, int, Fraction, Fraction]],
             times: list[Fraction], pictures: dict[int, NDArray[np.uint8]]) -> PlanResult:
     """Choose each shot's (or content part's) field, merge equal neighbours, write keys.
 
@@ -439,7 +477,12 @@ def _finish(ev: Evidence, plane: _Plane, shots: list[tuple[int, int, Fraction, F
     λ changes by at most :data:`MAX_RATE` per second (the monotone cubic between two keys
     with flat ends peaks at 1.5 times its mean slope).
     """
+    from zbvideo.maps.smoothness import Bound
+
+    plane = views.plane
     focal = plane.cam.fx * plane.scale
+    check = Bound(transform)
+
     fields: list[LambdaField] = []
     keys: list[dict[str, Any]] = []
     comments: list[str] = []
@@ -455,7 +498,7 @@ def _finish(ev: Evidence, plane: _Plane, shots: list[tuple[int, int, Fraction, F
             for i, f in enumerate(ev.frames):
                 if p_first <= f.index <= p_last:
                     ev.frames[i] = dataclasses.replace(f, shot=number)
-            fld, cost, why = _choose(frames, plane, focal, ev.mu, ev.default_lambda)
+            fld, cost, why = _choose(frames, plane, focal, ev.mu, ev.default_lambda, check)
             label = f"shot {n}" if len(parts) == 1 else f"shot {n} part {j + 1}"
             where = f"{label}, {float(p_t0):.2f}–{float(p_t1):.2f} s: {why}"
             ev.shots.append(Shot(number, p_first, p_last, float(p_t0), float(p_t1),
@@ -495,7 +538,8 @@ def _finish(ev: Evidence, plane: _Plane, shots: list[tuple[int, int, Fraction, F
                        else ()))
     kf = Keyframes(tuple(out), 0.0, ev.source)
     kf._check_directions()
-    return PlanResult(kf, ev, fields, comments, pictures, plane)
+    ev.warnings.extend(_lens_warning(ev, plane))
+    return PlanResult(kf, ev, fields, comments, pictures, views, transform)
 
 
 def _floor6(t: Fraction) -> Fraction:
@@ -563,8 +607,8 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
     try:
         w, h = vs.width, vs.height
         aw, ah = _analysis_size(w, h, analysis_width)
-        plane = _plane(correction, w, h, aw, ah, float(vs.pixel_aspect))
-        default = _default_lambda(m, plane.R)
+        views = make_views(correction, w, h, aw, ah, float(vs.pixel_aspect))
+        default = _default_lambda(m, views.plane.R)
         ev = Evidence(str(src), w, h, [aw, ah], 0, mu=m, default_lambda=default)
         times: list[Fraction] = []
         cuts: list[int] = []
@@ -576,10 +620,10 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
         state = {"next_t": Fraction(0)}
 
         def analyse(i: int, t: Fraction, bgr: NDArray[np.uint8], cut: bool) -> None:
-            pic = _prepare(bgr, plane, aw, ah)
+            pic = _reduce(bgr, aw, ah)
             # People move slowly: HOG on every other analysed frame and on a shot's first.
             hog = cut or len(ev.frames) % 2 == 0
-            ev.frames.append(_detect(pic, plane, i, float(t), people=hog))
+            ev.frames.append(_detect(pic, views, i, float(t), people=hog))
             if (cut or i == 0) and len(pictures) < 3:  # a shot's first frame, for reports
                 pictures[i] = pic
             state["next_t"] = t + step
@@ -638,4 +682,14 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
     ev.cuts = cuts
     bounds = [0, *cuts, len(times)]
     shots = [(a, b - 1, times[a], times[b - 1]) for a, b in itertools.pairwise(bounds)]
-    return _finish(ev, plane, shots, times, pictures)
+    return _finish(ev, views, _analysis_transform(correction, w, h, aw, ah,
+                                                  float(vs.pixel_aspect)),
+                   shots, times, pictures)
+
+
+def _lens_warning(ev: Evidence, plane: Plane) -> list[str]:
+    """One warning when the perspective pictures' long edges are curved one way."""
+    from zbvideo.plan.lenshint import lens_hint
+
+    msg = lens_hint([f.curved_edges for f in ev.frames], [f.straight_edges for f in ev.frames])
+    return [] if msg is None else [f"{ev.source}: {msg}"]

@@ -55,6 +55,8 @@ class SceneObject:
         Centre on the rectilinear plane (focal units).
     phi_deg : float
         Direction of its centre, degrees.
+    score : float
+        The detector's confidence in [0, 1] (weighs the object in the choice of λ).
     """
 
     kind: str
@@ -62,6 +64,7 @@ class SceneObject:
     radius: float
     plane: list[float]
     phi_deg: float
+    score: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,11 @@ class FrameEvidence:
         1-based shot number.
     segments : list of Segment
     objects : list of SceneObject
+    curved_edges : int
+        Long smooth edges of the perspective picture that are arcs bent one way about its
+        centre (what a missing or wrong lens leaves; see :mod:`zbvideo.plan.lenshint`).
+    straight_edges : int
+        Long straight segments found in the same picture.
     """
 
     index: int
@@ -85,6 +93,8 @@ class FrameEvidence:
     shot: int
     segments: list[Segment] = field(default_factory=list)
     objects: list[SceneObject] = field(default_factory=list)
+    curved_edges: int = 0
+    straight_edges: int = 0
 
 
 @dataclass(frozen=True)
@@ -145,6 +155,8 @@ class Evidence:
         The trade-off used (0 keeps shapes, 1 keeps lines).
     default_lambda : float
         λ of directions without evidence.
+    warnings : list of str
+        What the plan could not trust (e.g. a missing lens), one line each.
     """
 
     source: str
@@ -157,6 +169,7 @@ class Evidence:
     cuts: list[int] = field(default_factory=list)
     mu: float = 0.5
     default_lambda: float = 0.0
+    warnings: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-serialisable dict of plain lists, numbers and strings.

@@ -72,16 +72,15 @@ def write_report(res: PlanResult, path: str | Path, overwrite: bool = False) -> 
         after.set_title("after: corrected with the planned λ", fontsize=9)
         after.set_axis_off()
         pic = res.pictures[fe.index]
-        cam = res.plane.cam  # detections drawn on the analysed (rectilinear) picture
+        k = res.plane.scale  # source pixels per analysis pixel; drawn on the reduced source
         a.imshow(pic[:, :, ::-1])
         a.set_axis_off()
         for sg in fe.segments:
-            p = np.asarray(sg.plane)
-            a.plot(cam.cx + cam.fx * p[:, 0], cam.cy + cam.fy * p[:, 1], color="tab:orange",
-                   lw=1.2)
+            p = (np.asarray(sg.points) - (k - 1) / 2) / k
+            a.plot(p[:, 0], p[:, 1], color="tab:orange", lw=1.0)
         for o in fe.objects:
-            u, v = cam.cx + cam.fx * o.plane[0], cam.cy + cam.fy * o.plane[1]
-            a.add_patch(_circle([u, v], o.radius / res.plane.scale))
+            u, v = (o.centre[0] - (k - 1) / 2) / k, (o.centre[1] - (k - 1) / 2) / k
+            a.add_patch(_circle([u, v], o.radius / k))
             a.text(u, v, o.kind, color="tab:red", fontsize=7)
         a.set_title(f"before: frame {fe.index} ({fe.time_s:.2f} s, shot {fe.shot}): "
                     f"{len(fe.segments)} lines, {len(fe.objects)} objects", fontsize=9)

@@ -48,6 +48,12 @@ _PULL = 0.01
 _WIGGLE = 0.005
 #: A per-direction field must beat the best constant one by this fraction to be kept.
 _PER_DIRECTION_GAIN = 0.1
+#: Largest roughness ratio a chosen field may have (its map's roughness over that of the
+#: two-key field ``0:0,180:1``, :mod:`zbvideo.maps.smoothness`), measured on a reduced grid;
+#: below 1 so the bound also holds at full size.
+BOUND = 0.85
+#: Harmonics of λ(φ) kept when a descended field is smoothed (0 is the mean).
+_HARMONICS = 2
 
 
 @dataclass(frozen=True)
@@ -195,10 +201,17 @@ class Problem:
         Trade-off in [0, 1]: 1 keeps lines only, 0 shapes only.
     default_lambda : float
         λ pulled towards where nothing decides.
+    roughness : callable, optional
+        ``LambdaField -> float``: the roughness ratio of a field's map
+        (:class:`zbvideo.maps.smoothness.Bound`; ``inf`` for a map that folds). Given, a
+        per-direction field is kept only at a ratio of at most :data:`BOUND`; not given,
+        fields are not bounded (for scoring alone).
     """
 
     def __init__(self, R: float, segments: F64, segment_weights: F64, objects: F64,
-                 object_weights: F64, mu: float, default_lambda: float) -> None:
+                 object_weights: F64, mu: float, default_lambda: float,
+                 roughness: Any = None) -> None:
+        self.roughness = roughness
         self.R = float(R)
         self.mu = float(mu)
         self.default = float(default_lambda)
@@ -354,8 +367,71 @@ class Problem:
         if cur > const_cost * (1.0 - _PER_DIRECTION_GAIN) or np.ptp(vals) < 0.1:
             f = LambdaField.constant(best_c)
             return Choice(f, const_cost, const_cost, best_c)
-        field, cur = self._prune(angles, vals, cur)
-        return Choice(field, cur, const_cost, best_c)
+        if self.roughness is not None:
+            vals, cur = self._bounded(angles, vals, best_c)
+            if cur > const_cost * (1.0 - _PER_DIRECTION_GAIN) or np.ptp(vals) < 0.1:
+                f = LambdaField.constant(best_c)
+                return Choice(f, const_cost, const_cost, best_c)
+        field, cost = self._prune(angles, vals, cur)
+        if self.roughness is not None and self.roughness(field) > BOUND:
+            field, cost = LambdaField(angles, tuple(float(v) for v in vals)), cur
+        return Choice(field, cost, const_cost, best_c)
+
+    def _bounded(self, angles: tuple[float, ...], vals: F64, centre: float
+                 ) -> tuple[F64, float]:
+        """The best field within the smoothness bound near ``vals``.
+
+        Two candidates: the descended keys and their smoothed version (harmonics up to
+        :data:`_HARMONICS` of λ(φ)); each is shrunk towards the constant ``centre``
+        (``centre + α (vals - centre)``, the largest α in [0, 1] within :data:`BOUND`,
+        by bisection), then the shrunk field's keys are descended again in small steps
+        that keep it within the bound. The cheaper of the two is returned.
+        """
+        assert self.roughness is not None
+        spec = np.fft.rfft(vals)
+        spec[_HARMONICS + 1:] = 0.0
+        smooth = np.clip(np.fft.irfft(spec, n=len(vals)), 0.0, 1.0)
+        best: tuple[F64, float] | None = None
+        for cand in (smooth, vals):
+            shrunk = self._shrink(angles, np.round(cand, 4), centre)
+            c = self._grid_cost(shrunk)
+            if best is None or c < best[1]:
+                best = (shrunk, c)
+        assert best is not None
+        return self._bounded_descent(angles, *best)
+
+    def _ratio(self, angles: tuple[float, ...], vals: F64) -> float:
+        assert self.roughness is not None
+        return float(self.roughness(LambdaField(angles, tuple(float(v) for v in vals))))
+
+    def _shrink(self, angles: tuple[float, ...], vals: F64, centre: float) -> F64:
+        if np.ptp(vals) < 1e-6 or self._ratio(angles, vals) <= BOUND:
+            return vals
+        lo, hi = 0.0, 1.0
+        for _ in range(7):
+            mid = (lo + hi) / 2
+            if self._ratio(angles, centre + mid * (vals - centre)) <= BOUND:
+                lo = mid
+            else:
+                hi = mid
+        return np.round(centre + lo * (vals - centre), 4)
+
+    def _bounded_descent(self, angles: tuple[float, ...], vals: F64, cost: float
+                         ) -> tuple[F64, float]:
+        """A few passes of ±0.05 steps of the whole field's offset and amplitude, each kept
+        only if it lowers the cost and stays within the bound."""
+        mean = float(np.mean(vals))
+        for _ in range(2):
+            changed = False
+            for step in ((0.05, 1.0), (-0.05, 1.0), (0.0, 1.1), (0.0, 0.9)):
+                trial = np.clip(mean + step[0] + step[1] * (vals - mean), 0.0, 1.0)
+                c = self._grid_cost(trial)
+                if c < cost - 1e-9 and self._ratio(angles, trial) <= BOUND:
+                    vals, cost, changed = np.round(trial, 4), c, True
+                    mean = float(np.mean(vals))
+            if not changed:
+                break
+        return vals, cost
 
     def _evidence_start(self, angles: F64, fallback: float) -> F64:
         """A first guess per key: 0 where objects sit, 1 where only lines pass."""

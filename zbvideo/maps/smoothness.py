@@ -1,0 +1,102 @@
+"""The smoothness bound on a correction's map, measured on a reduced grid.
+
+:func:`roughness_ratio` is the roughness of a transformation's map
+(:func:`zbvideo.geometry.smoothness.map_roughness`) over that of the same transformation
+with the reference field ``0:0,180:1``; a field is within the bound when the ratio is at
+most 1. Both maps are built at a reduced output size (second differences scale as
+1 / size², so the ratio hardly depends on it; measured on 120° and 130° pictures: at
+240 px it is 0.94–1.06 of the full-size ratio, so the planner keeps it at most
+:data:`zbvideo.plan.score.BOUND` = 0.85 there).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from zbvideo.geometry.projection import LambdaField
+from zbvideo.geometry.smoothness import REFERENCE_FIELD, has_fold, map_roughness
+from zbvideo.geometry.transform import ViewTransform
+from zbvideo.maps.static import build_grid
+
+__all__ = ["CHECK_WIDTH", "Bound", "field_check", "roughness_ratio"]
+
+#: Output width the bound is measured at (pixels).
+CHECK_WIDTH = 240
+
+
+def _reduced(tf: ViewTransform, field: LambdaField, width: int) -> ViewTransform:
+    w = min(width, tf.width)
+    h = max(3, round(tf.height * w / tf.width))
+    return dataclasses.replace(tf, lam=field, out_size=(max(3, w), h))
+
+
+def _roughness(tf: ViewTransform) -> tuple[float, bool]:
+    g = build_grid(tf)
+    return map_roughness(g.map_x, g.map_y, g.valid), has_fold(g.map_x, g.map_y, g.valid)
+
+
+class Bound:
+    """The smoothness bound of one correction, its reference measured once.
+
+    Parameters
+    ----------
+    tf : ViewTransform
+        Camera, lens, framing and output shape of the correction (its λ is not used).
+    width : int
+        Output width the maps are built at (pixels).
+    """
+
+    def __init__(self, tf: ViewTransform, width: int = CHECK_WIDTH) -> None:
+        self.tf = tf
+        self.width = width
+        self.reference, _ = _roughness(_reduced(tf, REFERENCE_FIELD, width))
+
+    def check(self, field: LambdaField) -> tuple[float, bool]:
+        """``(ratio, fold)`` of ``field``: its map's roughness over the reference's, and
+        whether it folds."""
+        rough, fold = _roughness(_reduced(self.tf, field, self.width))
+        ref = self.reference
+        if not ref > 0.0 or not math.isfinite(ref):
+            return (0.0 if rough <= 1e-12 else math.inf), fold
+        return rough / ref, fold
+
+    def __call__(self, field: LambdaField) -> float:
+        """The ratio alone, ``inf`` for a map that folds."""
+        ratio, fold = self.check(field)
+        return math.inf if fold else ratio
+
+
+def roughness_ratio(tf: ViewTransform, field: LambdaField | None = None,
+                    width: int = CHECK_WIDTH) -> float:
+    """Roughness of ``tf``'s map with ``field`` over that with the reference field.
+
+    Parameters
+    ----------
+    tf : ViewTransform
+        Camera, lens, framing and output shape of the correction.
+    field : LambdaField, optional
+        The field to measure (default ``tf.lam``).
+    width : int
+        Output width the maps are built at (pixels).
+
+    Returns
+    -------
+    float
+        ≥ 0; at most 1 within the bound. 0 when the reference map is affine too.
+    """
+    return field_check(tf, field, width)[0]
+
+
+def field_check(tf: ViewTransform, field: LambdaField | None = None,
+                width: int = CHECK_WIDTH) -> tuple[float, bool]:
+    """:func:`roughness_ratio` and whether the field's map folds.
+
+    Returns
+    -------
+    ratio : float
+        As :func:`roughness_ratio`.
+    fold : bool
+        True when the map's Jacobian changes sign somewhere it shows the picture.
+    """
+    return Bound(tf, width).check(tf.lam if field is None else field)
