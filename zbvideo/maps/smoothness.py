@@ -4,9 +4,10 @@
 (:func:`zbvideo.geometry.smoothness.map_roughness`) over that of the same transformation
 with the reference field ``0:0,180:1``; a field is within the bound when the ratio is at
 most 1. Both maps are built at a reduced output size (second differences scale as
-1 / size², so the ratio hardly depends on it; measured on 120° and 130° pictures: at
-240 px it is 0.94–1.06 of the full-size ratio, so the planner keeps it at most
-:data:`zbvideo.plan.score.BOUND` = 0.85 there).
+1 / size², so the ratio hardly depends on it; measured on 120°–140° pictures: at
+320 px it is 0.95–1.03 of the full-size ratio, at 240 px 0.94–1.06; the planner keeps it
+at most :data:`zbvideo.plan.score.BOUND` = 0.95 at 320 px, and the tests check the
+full-size maps).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from zbvideo.maps.static import build_grid
 __all__ = ["CHECK_WIDTH", "Bound", "field_check", "roughness_ratio"]
 
 #: Output width the bound is measured at (pixels).
-CHECK_WIDTH = 240
+CHECK_WIDTH = 320
 
 
 def _reduced(tf: ViewTransform, field: LambdaField, width: int) -> ViewTransform:

@@ -35,7 +35,7 @@ from zbvideo.errors import InputFileError, InvalidArgumentError
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.keyframes import Keyframes
 from zbvideo.plan.evidence import Evidence, FrameEvidence, SceneObject, Segment, Shot
-from zbvideo.plan.score import Problem
+from zbvideo.plan.score import Problem, shrink_to_bound
 from zbvideo.plan.views import MARGIN, Plane, View, Views, make_views
 from zbvideo.settings import Correction
 
@@ -53,6 +53,9 @@ _KIND_WEIGHT = {"face": 2.0, "person": 1.5, "blob": 1.0}
 _MAX_SEGMENTS = 96
 #: Most objects scored per shot (the largest).
 _MAX_OBJECTS = 64
+#: Largest roughness ratio of a chosen field at the analysis size (the descent keeps
+#: :data:`zbvideo.plan.score.BOUND` on a coarser grid; the ratio grows slightly with size).
+_FINAL_BOUND = 0.97
 #: Largest rate of change of λ within a shot (per second).
 MAX_RATE = 0.5
 #: L1 distance of evidence signatures (of at most 4) that counts as a content change.
@@ -184,6 +187,9 @@ def _boxes(found: Any, kind: str) -> list[tuple[str, float, float, float, float,
         if hasattr(d, "score"):
             out.append((getattr(d, "kind", kind) or kind, float(d.x), float(d.y), float(d.w),
                         float(d.h), float(d.score)))
+        elif len(d) == 3:  # (x, y, radius): a round blob
+            x, y, r = (float(v) for v in d)
+            out.append((kind, x - r, y - r, 2 * r, 2 * r, 1.0))
         else:
             x, y, w, h = (float(v) for v in d[:4])
             out.append((kind, x, y, w, h, 1.0))
@@ -482,6 +488,7 @@ def _finish(ev: Evidence, views: Views, transform: Any,
     plane = views.plane
     focal = plane.cam.fx * plane.scale
     check = Bound(transform)
+    fine = Bound(transform, transform.width)  # the final check, at the analysis size
 
     fields: list[LambdaField] = []
     keys: list[dict[str, Any]] = []
@@ -499,6 +506,7 @@ def _finish(ev: Evidence, views: Views, transform: Any,
                 if p_first <= f.index <= p_last:
                     ev.frames[i] = dataclasses.replace(f, shot=number)
             fld, cost, why = _choose(frames, plane, focal, ev.mu, ev.default_lambda, check)
+            fld = shrink_to_bound(fld, fine, _FINAL_BOUND)
             label = f"shot {n}" if len(parts) == 1 else f"shot {n} part {j + 1}"
             where = f"{label}, {float(p_t0):.2f}–{float(p_t1):.2f} s: {why}"
             ev.shots.append(Shot(number, p_first, p_last, float(p_t0), float(p_t1),

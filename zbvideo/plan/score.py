@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from zbvideo.geometry.projection import LambdaField, drho_dr, rho_of_r
 
-__all__ = ["KEY_STEP_DEG", "Choice", "Problem"]
+__all__ = ["BOUND", "KEY_STEP_DEG", "Choice", "Problem", "shrink_to_bound"]
 
 F64 = NDArray[np.float64]
 
@@ -51,7 +51,9 @@ _PER_DIRECTION_GAIN = 0.1
 #: Largest roughness ratio a chosen field may have (its map's roughness over that of the
 #: two-key field ``0:0,180:1``, :mod:`zbvideo.maps.smoothness`), measured on a reduced grid;
 #: below 1 so the bound also holds at full size.
-BOUND = 0.85
+BOUND = 0.95
+#: Bound checks per key and pass of the bounded descent.
+_CHECKS = 2
 #: Harmonics of λ(φ) kept when a descended field is smoothed (0 is the mean).
 _HARMONICS = 2
 
@@ -180,6 +182,40 @@ class _Basis:
         dlam = dw[0] * y0 + dw[1] * d0 + dw[2] * y1 + dw[3] * d1
         shape = (v.shape[0], *self.i.shape) if np.ndim(vals) == 2 else self.i.shape
         return lam.reshape(shape), dlam.reshape(shape)
+
+
+def shrink_to_bound(field: LambdaField, ratio: Any, limit: float, steps: int = 6
+                    ) -> LambdaField:
+    """``field`` shrunk towards its mean until ``ratio(field) <= limit``.
+
+    Parameters
+    ----------
+    field : LambdaField
+    ratio : callable
+        ``LambdaField -> float``, the roughness ratio (e.g. a finer
+        :class:`zbvideo.maps.smoothness.Bound` than the descent's).
+    limit : float
+        Largest ratio accepted.
+    steps : int
+        Bisection steps on the shrink factor (the result is within the limit, shrunk by at
+        most ``2**-steps`` more than needed; a constant field when even that fails).
+    """
+    if field.is_constant or ratio(field) <= limit:
+        return field
+    v = np.asarray(field.values, np.float64)
+    mean = float(np.mean(v))
+
+    def at(a: float) -> LambdaField:
+        return LambdaField(field.angles_deg, tuple(float(x) for x in np.round(mean + a * (v - mean),
+                                                                             4)))
+    lo, hi = 0.0, 1.0
+    for _ in range(steps):
+        mid = (lo + hi) / 2
+        if ratio(at(mid)) <= limit:
+            lo = mid
+        else:
+            hi = mid
+    return at(lo) if lo > 0 else LambdaField.constant(round(mean, 4))
 
 
 class Problem:
@@ -418,19 +454,33 @@ class Problem:
 
     def _bounded_descent(self, angles: tuple[float, ...], vals: F64, cost: float
                          ) -> tuple[F64, float]:
-        """A few passes of ±0.05 steps of the whole field's offset and amplitude, each kept
-        only if it lowers the cost and stays within the bound."""
-        mean = float(np.mean(vals))
-        for _ in range(2):
-            changed = False
-            for step in ((0.05, 1.0), (-0.05, 1.0), (0.0, 1.1), (0.0, 0.9)):
-                trial = np.clip(mean + step[0] + step[1] * (vals - mean), 0.0, 1.0)
-                c = self._grid_cost(trial)
-                if c < cost - 1e-9 and self._ratio(angles, trial) <= BOUND:
-                    vals, cost, changed = np.round(trial, 4), c, True
-                    mean = float(np.mean(vals))
-            if not changed:
-                break
+        """Coordinate descent that stays within the bound: every key's trial steps are
+        scored in one batch, and the best few that lower the cost are checked against the
+        bound (at most :data:`_CHECKS` per key and pass) until one passes."""
+        n = len(angles)
+        for steps in (np.array([-0.2, 0.2, -0.1, 0.1]), np.array([-0.05, 0.05])):
+            for _ in range(2):
+                changed = False
+                for k in range(n):
+                    trials = []
+                    for width in (1, 3):
+                        idx = [(k + j - width // 2) % n for j in range(width)]
+                        for v in steps:
+                            w = vals.copy()
+                            w[idx] = np.round(np.clip(vals[idx] + v, 0.0, 1.0), 4)
+                            if not np.array_equal(w, vals):
+                                trials.append(w)
+                    if not trials:
+                        continue
+                    costs = self._grid_cost(np.array(trials))
+                    for j in np.argsort(costs)[:_CHECKS]:
+                        if costs[j] >= cost - 1e-6:
+                            break
+                        if self._ratio(angles, trials[j]) <= BOUND:
+                            vals, cost, changed = trials[j], float(costs[j]), True
+                            break
+                if not changed:
+                    break
         return vals, cost
 
     def _evidence_start(self, angles: F64, fallback: float) -> F64:
