@@ -36,7 +36,7 @@ from zbvideo.geometry.projection import LambdaField
 from zbvideo.keyframes import Keyframes
 from zbvideo.plan.evidence import Evidence, FrameEvidence, SceneObject, Segment, Shot
 from zbvideo.plan.score import Problem, shrink_to_bound
-from zbvideo.plan.views import MARGIN, Plane, View, Views, make_views
+from zbvideo.plan.views import MARGIN, SOURCE_MARGIN, Plane, View, Views, make_views
 from zbvideo.settings import Correction
 
 __all__ = ["PREFER", "Evidence", "PlanResult", "plan_clip", "plan_image"]
@@ -165,7 +165,11 @@ def _clip_segment(view: View, x1: float, y1: float, x2: float, y2: float
     region is not a scene line, and a line's end that touches it is cut off."""
     n = max(2, int(math.hypot(x2 - x1, y2 - y1)) + 1)
     s = np.linspace(0.0, 1.0, n)
-    ok = view.distance(x1 + (x2 - x1) * s, y1 + (y2 - y1) * s) >= MARGIN
+    u, v = x1 + (x2 - x1) * s, y1 + (y2 - y1) * s
+    px, py = view.to_plane(u, v)
+    with np.errstate(invalid="ignore"):
+        ok = (view.distance(u, v) >= MARGIN) & (view.plane.edge_distance(px, py)
+                                               >= SOURCE_MARGIN)
     if not ok.any():
         return None
     # Longest run of True.
@@ -245,9 +249,11 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
         box_v = np.array([y, y, y + h, y + h, cy])
         if np.any(sv.distance(box_u, box_v) < MARGIN):
             continue  # touches the empty region or the frame's edge
-        px, py = sv.to_plane(np.array([cx]), np.array([cy]))
-        if not (np.isfinite(px[0]) and np.isfinite(py[0])):
-            continue
+        bx, by = sv.to_plane(box_u, box_v)
+        with np.errstate(invalid="ignore"):
+            if not np.all(plane.edge_distance(bx, by) >= SOURCE_MARGIN):
+                continue
+        px, py = bx[-1:], by[-1:]
         rad = sv.plane_radius(cx, cy, max(w, h) / 2)
         src = plane.to_source(px, py)[0]
         objects.append(SceneObject(kind, [round(float(src[0]), 2), round(float(src[1]), 2)],

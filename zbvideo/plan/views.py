@@ -33,13 +33,16 @@ from zbvideo.errors import InvalidArgumentError
 from zbvideo.geometry.camera import Camera
 from zbvideo.geometry.projection import LambdaField
 
-__all__ = ["MARGIN", "Plane", "View", "Views", "make_views"]
+__all__ = ["MARGIN", "SOURCE_MARGIN", "Plane", "View", "Views", "make_views"]
 
 F64 = NDArray[np.float64]
 
-#: Distance from the empty region or the frame's edge under which nothing is evidence
-#: (analysis pixels; the source is usually larger, so this is at least as many source px).
+#: Distance from the empty region or the frame's edge under which nothing is evidence, in
+#: analysis pixels (:data:`MARGIN`) and in source pixels from the source frame's edge
+#: (:data:`SOURCE_MARGIN`: a lens's margins are compressed, so a view's pixels there may
+#: be less than one source pixel).
 MARGIN = 4.0
+SOURCE_MARGIN = 4.0
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,8 @@ class Plane:
         The same lens at the analysis size.
     grid : object or None
         Analysis-size remap from the reduced source to the lines view (lens only).
+    size : (int, int)
+        The source's ``(width, height)``, pixels.
     """
 
     cam: Camera
@@ -68,6 +73,15 @@ class Plane:
     lens: Any = None
     small: Any = None
     grid: Any = None
+    size: tuple[int, int] = (0, 0)
+
+    def edge_distance(self, x: ArrayLikeF, y: ArrayLikeF) -> F64:
+        """Distance (source pixels) of plane points from the source frame's edge (negative
+        outside, NaN where they have no source position)."""
+        p = self.to_source(x, y)
+        w, h = self.size
+        return np.minimum(np.minimum(p[..., 0], w - 1 - p[..., 0]),
+                          np.minimum(p[..., 1], h - 1 - p[..., 1]))
 
     def to_plane(self, u: ArrayLikeF, v: ArrayLikeF) -> tuple[F64, F64]:
         """Lines-view pixels → plane (focal units)."""
@@ -219,7 +233,7 @@ def _plane(correction: Any, width: int, height: int, aw: int, ah: int,
     """The analysis plane of a ``width × height`` source analysed at ``aw × ah``."""
     if correction.lens is None:
         cam = correction.camera.resolve(width, height, pixel_aspect).scaled(aw, ah)
-        return Plane(cam, cam.corner_radius(), width / aw)
+        return Plane(cam, cam.corner_radius(), width / aw, size=(width, height))
     from zbvideo.geometry.transform import ViewTransform
     from zbvideo.maps.static import build_grid
 
@@ -235,7 +249,7 @@ def _plane(correction: Any, width: int, height: int, aw: int, ah: int,
     k = cam.corner_radius() / math.tan(theta)
     rect = dataclasses.replace(cam, fx=cam.fx * k, fy=cam.fy * k)
     return Plane(rect, math.tan(theta), width / aw, correction.lens.lens_for(width, height),
-                 small, build_grid(tf))
+                 small, build_grid(tf), (width, height))
 
 
 def make_views(correction: Any, width: int, height: int, aw: int, ah: int,
