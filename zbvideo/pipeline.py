@@ -186,6 +186,7 @@ class _Job:
                                   f"does not say); assumed {source.chroma_location}")
         else:
             self.warnings_note = None
+        self._bound_note = _bound_note(self.tf, opts.keyframes, source.rate)
 
     def _make_warper(self) -> None:
         """Make the warper and its grid source; :meth:`run` calls it once the decoder has
@@ -280,6 +281,8 @@ class _Job:
         now = time.perf_counter
         try:
             dec.start()
+            if self._bound_note:
+                self._warn(self._bound_note)
             self._make_warper()  # its warnings print before the progress bar starts
             progress = Progress(s.expected_frames(), quiet=self.opts.quiet)
             t_wait = now()
@@ -451,3 +454,14 @@ class _Job:
             stop.fail(exc)
         except Exception as exc:
             stop.fail(out.error(exc, f"frame {n}"))
+
+
+def _bound_note(tf: Any, keyframes: Any, rate: Any) -> str | None:
+    """The smoothness bound's warning for the job's own λ(φ) (``--lambda-at`` or each key of
+    ``--keyframes``), or None (:func:`zbvideo.maps.smoothness.bound_warning`)."""
+    from zbvideo.maps.smoothness import bound_warning
+
+    if keyframes is None:
+        return bound_warning(tf, [tf.lam], "--lambda-at")
+    track = keyframes.track(rate)
+    return bound_warning(tf, [track.field_at(t) for t in track.times], str(keyframes.source))

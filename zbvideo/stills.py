@@ -99,6 +99,12 @@ def correct_still_file(
 
     correction, fov_source = still_correction(correction, info, src_p)
     tf = correction.transform(info.width, info.height)
+    from zbvideo.maps.smoothness import bound_warning
+    from zbvideo.progress import warn
+
+    bound_note = bound_warning(tf, [tf.lam], "--lambda-at")
+    if bound_note:
+        warn(bound_note)
 
     t0 = time.perf_counter()
     grid = build_grid(tf)
@@ -124,6 +130,7 @@ def correct_still_file(
         "color": color_summary,
         "grid_ms": round((t1 - t0) * 1e3, 3),
         "remap_ms": round((t2 - t1) * 1e3, 3),
+        "warnings": [bound_note] if bound_note else [],
     }
     summary.update(tf.describe())
     summary["mu"] = correction.mu  # set when λ was chosen from μ (reported as "lambda")

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.smoothness import REFERENCE_FIELD, has_fold, map_roughness
 from zbvideo.geometry.transform import ViewTransform
 from zbvideo.maps.static import build_grid
 
-__all__ = ["CHECK_WIDTH", "Bound", "field_check", "roughness_ratio"]
+__all__ = ["CHECK_WIDTH", "Bound", "bound_warning", "field_check", "roughness_ratio"]
 
 #: Output width the bound is measured at (pixels).
 CHECK_WIDTH = 320
@@ -101,3 +102,35 @@ def field_check(tf: ViewTransform, field: LambdaField | None = None,
         True when the map's Jacobian changes sign somewhere it shows the picture.
     """
     return Bound(tf, width).check(tf.lam if field is None else field)
+
+
+def bound_warning(tf: ViewTransform, fields: Iterable[LambdaField], what: str,
+                  width: int = 640) -> str | None:
+    """A one-line warning when a user's λ(φ) exceeds the smoothness bound, else None.
+
+    Parameters
+    ----------
+    tf : ViewTransform
+        The correction (camera, lens, framing, output shape).
+    fields : iterable of LambdaField
+        The fields the job uses (``--lambda-at``, or each keyframe's); constant ones are
+        within the bound and not measured.
+    what : str
+        What gave them, for the message (``"--lambda-at"``, ``"keys.toml"``).
+    width : int
+        Output width the maps are measured at (pixels; at most the output's).
+    """
+    varying = [f for f in fields if not f.is_constant]
+    if not varying:
+        return None
+    bound = Bound(tf, min(width, tf.width))
+    worst, fold = max(bound.check(f) for f in dict.fromkeys(varying))
+    if fold:
+        return (f"{what}: λ(φ) changes so fast between directions that the map folds "
+                "(two parts of the output show the same place): space the keys wider or make "
+                "their values closer")
+    if worst <= 1.0:
+        return None
+    return (f"{what}: λ(φ) kinks the map {worst:.1f}× as much as the smooth two-key field "
+            "0:0,180:1 (99.9th-percentile second difference); lines crossing the directions "
+            "where λ changes fast may tear: space the keys wider or make their values closer")
