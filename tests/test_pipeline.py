@@ -412,13 +412,14 @@ def test_subtitles_timecode_metadata_and_a_stream_the_container_cannot_carry(
     assert "stream #2 (subtitle" in r.stderr and "not copied" in r.stderr
     assert [x["action"] for x in json.loads(r.stdout)["streams"]] == ["encoded", "copied",
                                                                       "dropped"]
-    # QuickTime timecode track: kept as the video's timecode (MOV re-creates the track).
+    # QuickTime timecode track: MOV → MOV copies the track (and the video keeps its tag).
     out_mov = tmp_path / "out.mov"
     s = correct_video(mov, out_mov, _corr(0.0), VideoOptions(quiet=True))
-    assert s["streams"][1]["action"] == "timecode"
+    assert s["streams"][1]["action"] == "copied" and s["streams"][1]["tag"] == "tmcd"
     with av.open(str(out_mov)) as c:
         assert c.streams.video[0].metadata.get("timecode") == "01:00:00:00"
         assert [st.type for st in c.streams] == ["video", "data"]
+        assert c.streams.data[0].metadata.get("timecode") == "01:00:00:00"
 
 
 def test_anamorphic_pixel_aspect_is_used_and_kept(tmp_path: Path) -> None:

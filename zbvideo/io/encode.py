@@ -781,7 +781,7 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
             tc = timecode_of(st)
             if tc is not None and "timecode" not in {k.lower() for k in vs.metadata}:
                 vs.metadata["timecode"] = tc
-        cmap, report = add_copy_streams(out, copies, skip_data=skip_data)
+        cmap, report = add_copy_streams(out, copies, skip_data=skip_data, video_rate=s.rate)
         shift = start_shift(s, first.pts, [st for st in copies if st.index in cmap])
         if shift is not None:
             warnings.append(
@@ -799,8 +799,7 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
                 r = by_index[st.index]
                 streams.append(r.as_dict())
                 if r.output_index is None and r.action is None:
-                    warnings.append(f"stream #{r.index} ({r.type}, {r.codec}) is not "
-                                    f"copied: {r.reason}")
+                    warnings.append(r.warning())
         try:
             out.start_encoding()
         except Exception as exc:

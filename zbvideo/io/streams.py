@@ -2,16 +2,41 @@
 
 Every stream of the input other than the corrected video is copied packet for
 packet (no re-encoding) when the output container accepts its codec; a stream
-it cannot carry is left out with a warning naming it (index, type, codec).
-Container and stream metadata and dispositions are copied too.
+it cannot carry is left out with a warning naming it (index, type, codec, tag,
+handler name) and what would keep it. Container and stream metadata (each
+stream's ``handler_name`` included) and dispositions are copied too.
+
+Data tracks in MP4 and MOV: FFmpeg's muxer writes a sample description only for
+the data tracks it knows (:data:`MUXER_DATA_TAGS`): GoPro's GPMF telemetry
+(``gpmd``) in both, QuickTime timecode (``tmcd``) in MOV. Any other data track
+would come out unreadable (MOV: a track with an empty sample description, as
+``ffmpeg -c copy`` writes it) or is refused (MP4), so it is left out up front,
+with a warning, instead of making the muxer drop every data stream. A ``tmcd``
+track is copied as a track into MOV (its handler name kept; its frame rate set
+with :func:`~zbvideo.io.avfields.set_stream_frame_rate`); elsewhere its start
+timecode travels as the video stream's ``timecode`` tag.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
-__all__ = ["CopiedStream", "add_copy_streams", "copy_metadata", "describe_stream", "timecode_of"]
+from zbvideo.errors import EncodeError
+from zbvideo.io.avfields import set_stream_frame_rate, stream_codec_tag, stream_frame_rate
+
+__all__ = ["MUXER_DATA_TAGS", "CopiedStream", "add_copy_streams", "copy_metadata",
+           "describe_stream", "timecode_of"]
+
+#: Data-track tags (fourcc) each MP4-family muxer of FFmpeg writes a sample description
+#: for. MOV also takes ``tmcd``; the MP4 tag list has no entry for it (the muxer then
+#: writes a new timecode track from the video stream's ``timecode`` tag).
+MUXER_DATA_TAGS: dict[str, frozenset[str]] = {
+    "mov": frozenset({"gpmd", "tmcd"}),
+    **{name: frozenset({"gpmd"}) for name in ("mp4", "3gp", "3g2", "ipod", "ismv", "psp",
+                                              "f4v")},
+}
 
 #: Metadata keys not copied: they describe the writer or the old file's layout.
 SKIP_METADATA = frozenset({"encoder", "duration", "number_of_frames", "number_of_bytes",
@@ -43,25 +68,46 @@ class CopiedStream:
     output_index: int | None
     reason: str | None = None
     action: str | None = None
+    tag: str | None = None
+    handler: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-friendly form (``action``: copied, dropped or timecode)."""
         action = self.action or ("copied" if self.output_index is not None else "dropped")
         d: dict[str, Any] = {"input_index": self.index, "type": self.type, "codec": self.codec,
                              "action": action}
+        if self.tag:
+            d["tag"] = self.tag
+        if self.handler:
+            d["handler_name"] = self.handler
         if self.output_index is not None:
             d["output_index"] = self.output_index
         if self.reason:
             d["reason"] = self.reason
         return d
 
+    def label(self) -> str:
+        """``#3 (data, bin_data, tag gpmd, "GoPro MET")``: the stream, for messages."""
+        parts = [self.type, self.codec]
+        if self.tag:
+            parts.append(f"tag {self.tag}")
+        if self.handler:
+            parts.append(f'"{self.handler}"')
+        return f"#{self.index} ({', '.join(parts)})"
+
+    def warning(self) -> str:
+        """The one-line warning for a stream left out."""
+        return f"stream {self.label()} is not copied: {self.reason}"
+
 
 def describe_stream(stream: Any) -> tuple[str, str]:
-    """``(type, codec name)`` of a PyAV stream."""
+    """``(type, codec name)`` of a PyAV stream (``"none"`` for a data track of no codec)."""
     codec = "none"
     cc = getattr(stream, "codec_context", None)
     if cc is not None:
         codec = cc.name
+    elif str(stream.type) == "data":
+        codec = getattr(stream, "name", None) or "none"  # DataStream: the codec id's name
     else:
         try:
             import av
@@ -91,13 +137,55 @@ def timecode_of(stream: Any) -> str | None:
     return None
 
 
+def handler_of(stream: Any) -> str | None:
+    """A stream's handler name (``handler_name`` metadata, trimmed), else None."""
+    md = {k.lower(): v for k, v in stream.metadata.items()}
+    name = md.get("handler_name", "").strip()
+    return name or None
+
+
+def _keep_hint(tag: str | None, fmt: str) -> str:
+    """What output keeps a data track of this tag (for the warning)."""
+    keeps = [f".{name}" for name in ("mov", "mp4")
+             if name != fmt and tag in MUXER_DATA_TAGS[name]]
+    if keeps:
+        return f"write {' or '.join(keeps)} to keep it"
+    return "no container zbvideo writes keeps it (the input still holds it)"
+
+
+def _rejected_up_front(fmt: str, kind: str, tag: str | None) -> str | None:
+    """Why an MP4-family muxer cannot write this data track, else None."""
+    kept = MUXER_DATA_TAGS.get(fmt)
+    if kind != "data" or kept is None or tag in kept:
+        return None
+    what = f"'{tag}' data" if tag else "data without a codec tag"
+    if fmt == "mov":
+        return (f"FFmpeg's mov muxer writes no sample description for {what} (the track "
+                f"would be unreadable); {_keep_hint(tag, fmt)}")
+    return f"FFmpeg's {fmt} muxer has no tag for {what}; {_keep_hint(tag, fmt)}"
+
+
+def _copy_timecode_track(out: Any, s: Any, video_rate: Fraction | None) -> bool:
+    """Whether a ``tmcd`` track is copied as a track (MOV, and its frame rate known)."""
+    if out.format.name != "mov" or stream_codec_tag(s) != "tmcd":
+        return False
+    if (stream_frame_rate(s) or video_rate) is None:
+        return False
+    # The rate is written through ctypes: confirm the layout on a stream of this output.
+    return any(stream_frame_rate(o) is not None for o in out.streams if o.type == "video")
+
+
 def add_copy_streams(out: Any, streams: list[Any], skip_data: bool = False,
+                     video_rate: Fraction | None = None,
                      ) -> tuple[dict[int, Any], list[CopiedStream]]:
     """Add a copy of each stream to an output container.
 
-    Timecode (``tmcd``) data streams are not copied as packets: their start
-    timecode travels as the video stream's ``timecode`` tag, from which the
-    MOV/MP4 muxer writes a new timecode track (and Matroska keeps the tag).
+    Timecode (``tmcd``) data streams are copied as a track into MOV (its handler
+    name kept). Elsewhere they are not copied as packets: their start timecode
+    travels as the video stream's ``timecode`` tag, from which the MP4 muxer
+    writes a new timecode track (and Matroska keeps the tag). Data tracks an
+    MP4-family muxer cannot write (:data:`MUXER_DATA_TAGS`) are left out with
+    their reason.
 
     Parameters
     ----------
@@ -108,39 +196,67 @@ def add_copy_streams(out: Any, streams: list[Any], skip_data: bool = False,
     skip_data : bool
         Leave out data and attachment streams (used when the container
         rejected them as a whole at header time).
+    video_rate : Fraction, optional
+        The video's frame rate: a copied ``tmcd`` track's rate when its own is unset.
 
     Returns
     -------
     (dict, list of CopiedStream)
         Map input index → output stream for the streams added, and the outcome
         of every stream (with the reason of those left out).
+
+    Raises
+    ------
+    EncodeError
+        A copied timecode track's frame rate could not be set (the layout check
+        failed on it after passing on the output's video stream).
     """
     mapping: dict[int, Any] = {}
     report: list[CopiedStream] = []
+    fmt = out.format.name
     for s in streams:
         kind, codec = describe_stream(s)
-        if timecode_of(s) is not None:
-            report.append(CopiedStream(s.index, kind, codec, None,
-                                       f"timecode {timecode_of(s)} kept as the video stream's "
-                                       "timecode tag", action="timecode"))
+        tag = stream_codec_tag(s) if kind in ("data", "attachment") else None
+        handler = handler_of(s)
+
+        def left_out(reason: str, action: str | None = None, s: Any = s, kind: str = kind,
+                     codec: str = codec, tag: str | None = tag,
+                     handler: str | None = handler) -> None:
+            report.append(CopiedStream(s.index, kind, codec, None, reason, action=action,
+                                       tag=tag, handler=handler))
+
+        tc = timecode_of(s)
+        as_track = tc is not None and not skip_data and _copy_timecode_track(out, s, video_rate)
+        if tc is not None and not as_track:
+            left_out(f"timecode {tc} kept as the video stream's timecode tag" + (
+                " (the muxer writes a new timecode track from it, named after the video "
+                "track; write .mov to copy the track itself)" if fmt in MUXER_DATA_TAGS
+                and fmt != "mov" else ""), action="timecode")
             continue
         if skip_data and kind in ("data", "attachment"):
-            report.append(CopiedStream(s.index, kind, codec, None,
-                                       f"the {out.format.name} container rejected it when the "
-                                       "file header was written"))
+            hint = f"; {_keep_hint(tag, fmt)}" if kind == "data" else ""
+            left_out(f"the {fmt} container rejected it when the file header was written{hint}")
+            continue
+        why_not = _rejected_up_front(fmt, kind, tag)
+        if why_not is not None:
+            left_out(why_not)
             continue
         try:
             o = out.add_stream_from_template(s)
         except Exception as exc:  # ValueError: format does not support the codec, ...
             why = str(exc) or type(exc).__name__
-            report.append(CopiedStream(s.index, kind, codec, None,
-                                       f"the {out.format.name} container cannot carry it ({why})"))
+            left_out(f"the {fmt} container cannot carry it ({why})")
             continue
+        if as_track:
+            rate = stream_frame_rate(s) or video_rate
+            if rate is None or not set_stream_frame_rate(o, rate):
+                raise EncodeError(f"cannot set the frame rate of the copied timecode track "
+                                  f"(stream #{s.index})")
         try:
             copy_metadata(dict(s.metadata), o)
             o.disposition = s.disposition
         except (AttributeError, TypeError, ValueError):  # pragma: no cover
             pass  # metadata and disposition are best effort; the packets are what matter
         mapping[s.index] = o
-        report.append(CopiedStream(s.index, kind, codec, o.index))
+        report.append(CopiedStream(s.index, kind, codec, o.index, tag=tag, handler=handler))
     return mapping, report
