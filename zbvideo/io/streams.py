@@ -19,7 +19,7 @@ timecode travels as the video stream's ``timecode`` tag.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Any
 
@@ -60,6 +60,13 @@ class CopiedStream:
         Index in the output, None when the stream was left out.
     reason : str or None
         Why it was left out.
+    action : str or None
+        ``"timecode"`` when a timecode track became the video's tag; None otherwise
+        (copied or dropped, by ``output_index``).
+    tag : str or None
+        The codec tag (fourcc) of a data or attachment stream, when known.
+    handler : str or None
+        The stream's handler name (``handler_name`` metadata, trimmed).
     """
 
     index: int
@@ -217,35 +224,30 @@ def add_copy_streams(out: Any, streams: list[Any], skip_data: bool = False,
     for s in streams:
         kind, codec = describe_stream(s)
         tag = stream_codec_tag(s) if kind in ("data", "attachment") else None
-        handler = handler_of(s)
-
-        def left_out(reason: str, action: str | None = None, s: Any = s, kind: str = kind,
-                     codec: str = codec, tag: str | None = tag,
-                     handler: str | None = handler) -> None:
-            report.append(CopiedStream(s.index, kind, codec, None, reason, action=action,
-                                       tag=tag, handler=handler))
-
+        entry = CopiedStream(s.index, kind, codec, None, tag=tag, handler=handler_of(s))
         tc = timecode_of(s)
         as_track = tc is not None and not skip_data and _copy_timecode_track(out, s, video_rate)
         if tc is not None and not as_track:
-            left_out(f"timecode {tc} kept as the video stream's timecode tag" + (
-                " (the muxer writes a new timecode track from it, named after the video "
-                "track; write .mov to copy the track itself)" if fmt in MUXER_DATA_TAGS
-                and fmt != "mov" else ""), action="timecode")
+            note = (" (the muxer writes a new timecode track from it, named after the video "
+                    "track; write .mov to copy the track itself)"
+                    if fmt in MUXER_DATA_TAGS and fmt != "mov" else "")
+            report.append(replace(entry, action="timecode", reason=(
+                f"timecode {tc} kept as the video stream's timecode tag{note}")))
             continue
         if skip_data and kind in ("data", "attachment"):
             hint = f"; {_keep_hint(tag, fmt)}" if kind == "data" else ""
-            left_out(f"the {fmt} container rejected it when the file header was written{hint}")
+            report.append(replace(entry, reason=(
+                f"the {fmt} container rejected it when the file header was written{hint}")))
             continue
         why_not = _rejected_up_front(fmt, kind, tag)
         if why_not is not None:
-            left_out(why_not)
+            report.append(replace(entry, reason=why_not))
             continue
         try:
             o = out.add_stream_from_template(s)
         except Exception as exc:  # ValueError: format does not support the codec, ...
             why = str(exc) or type(exc).__name__
-            left_out(f"the {fmt} container cannot carry it ({why})")
+            report.append(replace(entry, reason=f"the {fmt} container cannot carry it ({why})"))
             continue
         if as_track:
             rate = stream_frame_rate(s) or video_rate
@@ -258,5 +260,5 @@ def add_copy_streams(out: Any, streams: list[Any], skip_data: bool = False,
         except (AttributeError, TypeError, ValueError):  # pragma: no cover
             pass  # metadata and disposition are best effort; the packets are what matter
         mapping[s.index] = o
-        report.append(CopiedStream(s.index, kind, codec, o.index, tag=tag, handler=handler))
+        report.append(replace(entry, output_index=o.index))
     return mapping, report
