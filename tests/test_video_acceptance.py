@@ -292,6 +292,20 @@ def test_data_stream_matroska_cannot_carry_is_warned(tmp_path: Path) -> None:
     summary = json.loads(res.stdout)
     assert any("#1" in w and "data" in w for w in summary["warnings"]), summary["warnings"]
     assert "warning" in res.stderr and "#1" in res.stderr
+    assert any("write .ts to keep it" in w for w in summary["warnings"]), summary["warnings"]
+    with av.open(str(out)) as c:
+        assert [s.type for s in c.streams] == ["video"]
+
+
+def test_klv_into_mp4_is_left_out_alone_with_a_warning(tmp_path: Path) -> None:
+    """FFmpeg's MP4 muxer has no tag for KLV: it is left out up front (one warning naming
+    the stream, its tag and MPEG-TS) and the video is written."""
+    clip, _ = media.make_klv_clip(tmp_path / "drone.ts", n_frames=3)
+    out = tmp_path / "out.mp4"
+    summary = json.loads(zbvideo("correct", clip.path, "-o", out, "--hfov", "100",
+                                 "--json").stdout)
+    said = [w for w in summary["warnings"] if "stream #1 " in w]
+    assert len(said) == 1 and "klv" in said[0] and "write .ts" in said[0], summary["warnings"]
     with av.open(str(out)) as c:
         assert [s.type for s in c.streams] == ["video"]
 

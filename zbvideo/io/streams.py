@@ -151,16 +151,22 @@ def handler_of(stream: Any) -> str | None:
     return name or None
 
 
-def _keep_hint(tag: str | None, fmt: str) -> str:
-    """What output keeps a data track of this tag (for the warning)."""
+#: Data codecs another container keeps, for the warning (MPEG-TS: KLV telemetry).
+_OTHER_HOMES = {"klv": ".ts"}
+
+
+def _keep_hint(tag: str | None, codec: str, fmt: str) -> str:
+    """What output keeps a data track of this tag and codec (for the warning)."""
     keeps = [f".{name}" for name in ("mov", "mp4")
              if name != fmt and tag in MUXER_DATA_TAGS[name]]
+    if codec in _OTHER_HOMES and _OTHER_HOMES[codec] != f".{fmt}":
+        keeps.append(_OTHER_HOMES[codec])
     if keeps:
         return f"write {' or '.join(keeps)} to keep it"
-    return "no container zbvideo writes keeps it (the input still holds it)"
+    return "FFmpeg writes it into neither MP4 nor MOV (the input still holds it)"
 
 
-def _rejected_up_front(fmt: str, kind: str, tag: str | None) -> str | None:
+def _rejected_up_front(fmt: str, kind: str, tag: str | None, codec: str) -> str | None:
     """Why an MP4-family muxer cannot write this data track, else None."""
     kept = MUXER_DATA_TAGS.get(fmt)
     if kind != "data" or kept is None or tag in kept:
@@ -168,8 +174,8 @@ def _rejected_up_front(fmt: str, kind: str, tag: str | None) -> str | None:
     what = f"'{tag}' data" if tag else "data without a codec tag"
     if fmt == "mov":
         return (f"FFmpeg's mov muxer writes no sample description for {what} (the track "
-                f"would be unreadable); {_keep_hint(tag, fmt)}")
-    return f"FFmpeg's {fmt} muxer has no tag for {what}; {_keep_hint(tag, fmt)}"
+                f"would be unreadable); {_keep_hint(tag, codec, fmt)}")
+    return f"FFmpeg's {fmt} muxer has no tag for {what}; {_keep_hint(tag, codec, fmt)}"
 
 
 def _copy_timecode_track(out: Any, s: Any, video_rate: Fraction | None) -> bool:
@@ -235,11 +241,11 @@ def add_copy_streams(out: Any, streams: list[Any], skip_data: bool = False,
                 f"timecode {tc} kept as the video stream's timecode tag{note}")))
             continue
         if skip_data and kind in ("data", "attachment"):
-            hint = f"; {_keep_hint(tag, fmt)}" if kind == "data" else ""
+            hint = f"; {_keep_hint(tag, codec, fmt)}" if kind == "data" else ""
             report.append(replace(entry, reason=(
                 f"the {fmt} container rejected it when the file header was written{hint}")))
             continue
-        why_not = _rejected_up_front(fmt, kind, tag)
+        why_not = _rejected_up_front(fmt, kind, tag, codec)
         if why_not is not None:
             report.append(replace(entry, reason=why_not))
             continue
