@@ -326,6 +326,22 @@ def test_timecode_track_kept_in_mov(tmp_path: Path) -> None:
 
 
 @needs_ffprobe
+def test_drop_frame_timecode_keeps_its_time_in_mov(tmp_path: Path) -> None:
+    """A drop-frame timecode (29.97 fps) reads back the same: FFmpeg's MOV muxer would
+    write a copied tmcd track without the drop-frame flag (01:00:00;00 → 00:59:56:12),
+    so that timecode goes through the video's tag, which the muxer writes with it."""
+    src = media.make_timecode_clip(tmp_path / "df.mov", timecode="01:00:00;00",
+                                   rate=Fraction(30000, 1001)).path
+    out = tmp_path / "out.mov"
+    summary = json.loads(zbvideo("correct", src, "-o", out, "--hfov", "100", "--json").stdout)
+    entry = next(s for s in summary["streams"] if s["input_index"] == 1)
+    assert entry["action"] == "timecode" and "drop-frame" in entry["reason"]
+    after = ffprobe(out, "-show_streams")["streams"]
+    assert [s["tags"]["timecode"] for s in after] == ["01:00:00;00", "01:00:00;00"]
+    assert after[1]["codec_tag_string"] == "tmcd"
+
+
+@needs_ffprobe
 def test_timecode_into_matroska_becomes_the_video_tag(tmp_path: Path) -> None:
     """Matroska has no tmcd track: the timecode is kept as the video stream's TIMECODE tag
     and the summary says so for the data stream (input #1)."""

@@ -13,8 +13,10 @@ would come out unreadable (MOV: a track with an empty sample description, as
 ``ffmpeg -c copy`` writes it) or is refused (MP4), so it is left out up front,
 with a warning, instead of making the muxer drop every data stream. A ``tmcd``
 track is copied as a track into MOV (its handler name kept; its frame rate set
-with :func:`~zbvideo.io.avfields.set_stream_frame_rate`); elsewhere its start
-timecode travels as the video stream's ``timecode`` tag.
+with :func:`~zbvideo.io.avfields.set_stream_frame_rate`) unless its timecode is
+drop-frame (the muxer would write the copy without that flag); otherwise, and in
+other containers, its start timecode travels as the video stream's ``timecode``
+tag.
 """
 
 from __future__ import annotations
@@ -178,9 +180,22 @@ def _rejected_up_front(fmt: str, kind: str, tag: str | None, codec: str) -> str 
     return f"FFmpeg's {fmt} muxer has no tag for {what}; {_keep_hint(tag, codec, fmt)}"
 
 
+def _drop_frame(timecode: str) -> bool:
+    """Whether a timecode string is drop-frame (``01:00:00;00``, ``01:00:00.00``)."""
+    return ";" in timecode or "." in timecode
+
+
 def _copy_timecode_track(out: Any, s: Any, video_rate: Fraction | None) -> bool:
-    """Whether a ``tmcd`` track is copied as a track (MOV, and its frame rate known)."""
-    if out.format.name != "mov" or stream_codec_tag(s) != "tmcd":
+    """Whether a ``tmcd`` track is copied as a track (MOV, non-drop-frame, rate known).
+
+    FFmpeg's MOV muxer writes a copied track's sample description with no timecode
+    flags, so a drop-frame timecode would read back as another time (``01:00:00;00`` at
+    29.97 fps as ``00:59:56:12``, as ``ffmpeg -c copy`` writes it); such a timecode goes
+    the tag's way, where the muxer sets the flag from the string.
+    """
+    tc = timecode_of(s)
+    if (out.format.name != "mov" or stream_codec_tag(s) != "tmcd" or tc is None
+            or _drop_frame(tc)):
         return False
     if (stream_frame_rate(s) or video_rate) is None:
         return False
@@ -234,9 +249,13 @@ def add_copy_streams(out: Any, streams: list[Any], skip_data: bool = False,
         tc = timecode_of(s)
         as_track = tc is not None and not skip_data and _copy_timecode_track(out, s, video_rate)
         if tc is not None and not as_track:
-            note = (" (the muxer writes a new timecode track from it, named after the video "
-                    "track; write .mov to copy the track itself)"
-                    if fmt in MUXER_DATA_TAGS and fmt != "mov" else "")
+            note = ""
+            if fmt == "mov" and _drop_frame(tc):
+                note = (" (a copied track would lose its drop-frame flag; the muxer writes a "
+                        "new timecode track from the tag, named after the video track)")
+            elif fmt in MUXER_DATA_TAGS and fmt != "mov":
+                note = (" (the muxer writes a new timecode track from it, named after the "
+                        "video track; write .mov to copy the track itself)")
             report.append(replace(entry, action="timecode", reason=(
                 f"timecode {tc} kept as the video stream's timecode tag{note}")))
             continue
