@@ -292,6 +292,20 @@ def test_data_stream_matroska_cannot_carry_is_warned(tmp_path: Path) -> None:
     summary = json.loads(res.stdout)
     assert any("#1" in w and "data" in w for w in summary["warnings"]), summary["warnings"]
     assert "warning" in res.stderr and "#1" in res.stderr
+    assert any("write .ts to keep it" in w for w in summary["warnings"]), summary["warnings"]
+    with av.open(str(out)) as c:
+        assert [s.type for s in c.streams] == ["video"]
+
+
+def test_klv_into_mp4_is_left_out_alone_with_a_warning(tmp_path: Path) -> None:
+    """FFmpeg's MP4 muxer has no tag for KLV: it is left out up front (one warning naming
+    the stream, its tag and MPEG-TS) and the video is written."""
+    clip, _ = media.make_klv_clip(tmp_path / "drone.ts", n_frames=3)
+    out = tmp_path / "out.mp4"
+    summary = json.loads(zbvideo("correct", clip.path, "-o", out, "--hfov", "100",
+                                 "--json").stdout)
+    said = [w for w in summary["warnings"] if "stream #1 " in w]
+    assert len(said) == 1 and "klv" in said[0] and "write .ts" in said[0], summary["warnings"]
     with av.open(str(out)) as c:
         assert [s.type for s in c.streams] == ["video"]
 
@@ -309,6 +323,22 @@ def test_timecode_track_kept_in_mov(tmp_path: Path) -> None:
     tmcd = [s for s in after if s.get("codec_tag_string") == "tmcd"]
     assert len(tmcd) == 1 and tmcd[0]["tags"]["timecode"] == "01:02:03:04"
     assert after[0]["codec_type"] == "video" and after[0]["tags"]["timecode"] == "01:02:03:04"
+
+
+@needs_ffprobe
+def test_drop_frame_timecode_keeps_its_time_in_mov(tmp_path: Path) -> None:
+    """A drop-frame timecode (29.97 fps) reads back the same: FFmpeg's MOV muxer would
+    write a copied tmcd track without the drop-frame flag (01:00:00;00 → 00:59:56:12),
+    so that timecode goes through the video's tag, which the muxer writes with it."""
+    src = media.make_timecode_clip(tmp_path / "df.mov", timecode="01:00:00;00",
+                                   rate=Fraction(30000, 1001)).path
+    out = tmp_path / "out.mov"
+    summary = json.loads(zbvideo("correct", src, "-o", out, "--hfov", "100", "--json").stdout)
+    entry = next(s for s in summary["streams"] if s["input_index"] == 1)
+    assert entry["action"] == "timecode" and "drop-frame" in entry["reason"]
+    after = ffprobe(out, "-show_streams")["streams"]
+    assert [s["tags"]["timecode"] for s in after] == ["01:00:00;00", "01:00:00;00"]
+    assert after[1]["codec_tag_string"] == "tmcd"
 
 
 @needs_ffprobe
