@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -57,11 +58,6 @@ _MAX_OBJECTS = 64
 MAX_RATE = 0.5
 #: L1 distance of evidence signatures (of at most 4) that counts as a content change.
 _CONTENT_CHANGE = 1.2
-#: Cut thresholds: histogram (Bhattacharyya) distance, mean absolute thumbnail change (and
-#: the least such change with a histogram jump); how many times the change just before and
-#: just after it a cut's change must be.
-_CUT_HIST, _CUT_MAD, _CUT_MAD_MIN = 0.3, 0.12, 0.04
-_CUT_JUMP = 2.5
 
 
 @dataclass
@@ -511,8 +507,8 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
               rate: float = DEFAULT_RATE, analysis_width: int = DEFAULT_WIDTH) -> PlanResult:
     """Plan λ over time and direction for a video (or a still picture) file.
 
-    Every frame is decoded once (for the cut detector, on a small grey
-    thumbnail); ``rate`` frames per second, and the first frame of each shot,
+    Every frame is decoded once (for the cut detector, :mod:`zbvideo.plan.cuts`, on a
+    64×36 thumbnail); ``rate`` frames per second, and the first frame of each shot,
     are analysed at ``analysis_width``.
 
     Parameters
@@ -553,9 +549,8 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
         img, _ = read_image(src)
         return plan_image(img, correction, prefer=prefer, mu=mu,
                           analysis_width=analysis_width, source=str(src))
-    import cv2
-
     from zbvideo.io.decode import open_video
+    from zbvideo.plan import cuts as cut_detector
 
     correction = correction or Correction()
     m = _mu(prefer, mu)
@@ -569,7 +564,6 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
         times: list[Fraction] = []
         cuts: list[int] = []
         pictures: dict[int, NDArray[np.uint8]] = {}
-        prev: tuple[Any, Any] | None = None
         step = Fraction(1) / Fraction(rate).limit_denominator(1000)
         tb = vs.time_base
         pts0: int | None = None
@@ -588,11 +582,19 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
             return frame.reformat(width=aw, height=ah, format="bgr24",
                                   interpolation="AREA").to_ndarray()
 
-        # A cut is a jump in the frame-to-frame change: above the thresholds and well above
-        # the change just before and just after it (a dissolve or a fast pan changes every
-        # frame alike). The decision waits for the next frame: pending = (i, t, bgr, score).
-        pending: tuple[int, Fraction, NDArray[np.uint8], float] | None = None
-        last_score = 0.0
+        # Cuts (zbvideo.plan.cuts): the detector decides on each frame a few frames after
+        # it, so the frames wait here, in order, until it has.
+        detector = cut_detector.CutDetector()
+        waiting: deque[tuple[int, Fraction, Any]] = deque()
+
+        def decided(decisions: list[tuple[int, bool]]) -> None:
+            for _, is_cut in decisions:
+                pi, pt, pframe = waiting.popleft()
+                if is_cut:
+                    cuts.append(pi)
+                if is_cut or pt >= state["next_t"]:
+                    analyse(pi, pt, small(pframe), is_cut)
+
         for kind, frame in vs.packets_and_frames(set()):
             if kind != "frame":
                 continue
@@ -601,34 +603,9 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
             pts0 = pts if pts0 is None else pts0
             t = (pts - pts0) * tb if frame.pts is not None else Fraction(i) / (vs.rate or 25)
             times.append(t)
-            thumb = frame.reformat(width=64, height=36, format="gray",
-                                   interpolation="FAST_BILINEAR").to_ndarray()
-            hist = cv2.calcHist([thumb], [0], None, [32], [0, 256])
-            cv2.normalize(hist, hist)
-            score = 0.0
-            if prev is not None:
-                d_hist = cv2.compareHist(prev[1], hist, cv2.HISTCMP_BHATTACHARYYA)
-                mad = float(np.mean(np.abs(thumb.astype(np.int16) - prev[0]))) / 255.0
-                # A histogram jump alone is not a cut: a flat colour crossing a bin edge
-                # gives one; the picture must change too.
-                score = max(d_hist / _CUT_HIST, mad / _CUT_MAD) if mad >= _CUT_MAD_MIN else 0.0
-            prev = (thumb.astype(np.int16), hist)
-            if pending is not None:
-                pi, pt, pbgr, ps = pending
-                is_cut = ps > _CUT_JUMP * score
-                if is_cut:
-                    cuts.append(pi)
-                if is_cut or pt >= state["next_t"]:
-                    analyse(pi, pt, pbgr, is_cut)
-                pending = None
-            if score > 1.0 and score > _CUT_JUMP * last_score:
-                pending = (i, t, small(frame), score)
-            elif t >= state["next_t"]:
-                analyse(i, t, small(frame), False)
-            last_score = score
-        if pending is not None:  # the last frame: nothing after it to compare with
-            cuts.append(pending[0])
-            analyse(*pending[:3], True)
+            waiting.append((i, t, frame))
+            decided(detector.push(cut_detector.thumbnail(frame)))
+        decided(detector.finish())
     finally:
         vs.close()
     if not times:
