@@ -67,9 +67,9 @@ class Shot:
     motion: Callable[[float], tuple[float, float]] | None = None
 
     def frame(self, t: float, size: tuple[int, int], shift: tuple[float, float] = (0.0, 0.0)
-              ) -> NDArray[np.float32]:
+              ) -> RGB:
         """The window at ``t`` seconds into the shot, resampled to ``size`` (w, h) pixels,
-        moved by ``shift`` output pixels; float32 RGB in 0..255, shape (h, w, 3)."""
+        moved by ``shift`` output pixels; RGB uint8, shape (h, w, 3)."""
         ph, pw = self.picture.shape[:2]
         w, h = size
         s = self.width * pw / w  # photograph pixels per output pixel
@@ -78,9 +78,8 @@ class Shot:
         cx = self.centre[0] * pw + dx * self.width * pw + shift[0] * s
         cy = self.centre[1] * ph + dy * self.width * pw + shift[1] * s
         m = np.array([[s, 0.0, cx - s * (w - 1) / 2], [0.0, s, cy - s * (h - 1) / 2]])
-        out = cv2.warpAffine(self.picture, m, (w, h), flags=cv2.INTER_LINEAR
-                             | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
-        return out.astype(np.float32)
+        return cv2.warpAffine(self.picture, m, (w, h), flags=cv2.INTER_LINEAR
+                              | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REFLECT)
 
 
 @dataclass(frozen=True)
@@ -137,6 +136,12 @@ class Clip:
         rng = np.random.default_rng(self.seed)
         starts = np.cumsum([0.0, *[s.seconds for s in self.shots]])
         diss = list(self.dissolves) or [0.0] * (len(self.shots) - 1)
+        # Noise: each frame takes a window, at a random offset, of one field a little
+        # larger than the picture (a fresh field per frame costs 40 ms at 1080p).
+        w, h = size
+        bank = np.empty((h + 64, w + 64, 3), np.int16)
+        cv2.setRNGSeed(self.seed)
+        cv2.randn(bank, 0.0, self.noise)
         out = []
         for i in range(self.frame_count):
             t = i / self.fps
@@ -150,19 +155,17 @@ class Clip:
             # picture extended past its end at the same pan speed).
             for j, d in enumerate(diss):
                 if d > 0 and abs(t - starts[j + 1]) < d / 2:
-                    a = self.shots[j].frame(t - starts[j], size, shift)
+                    a = self.shots[j].frame(t - starts[j], size, shift).astype(np.float32)
                     b = self.shots[j + 1].frame(t - starts[j + 1], size, shift)
-                    w = (t - starts[j + 1] + d / 2) / d
-                    img = (1 - w) * a + w * b
+                    wb = (t - starts[j + 1] + d / 2) / d
+                    img = np.clip((1 - wb) * a + wb * b + 0.5, 0, 255).astype(np.uint8)
             if self.gain is not None:
                 mul, add = self.gain(t)
-                img = img * mul + add
+                img = cv2.convertScaleAbs(img, alpha=mul, beta=add)
             if self.noise:
-                noise = np.empty(img.shape, np.float32)
-                cv2.setRNGSeed(int(rng.integers(2**31)))
-                cv2.randn(noise, 0.0, self.noise)
-                img = img + noise
-            out.append(np.clip(img + 0.5, 0, 255).astype(np.uint8))
+                dy, dx = rng.integers(0, 64, 2)
+                img = cv2.add(img, bank[dy:dy + h, dx:dx + w], dtype=cv2.CV_8U)
+            out.append(img)
         return out
 
     def write(self, path: Path, size: tuple[int, int]) -> Path:
