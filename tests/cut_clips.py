@@ -105,6 +105,8 @@ class Clip:
         (uniform, fresh every frame).
     seed : int
         Seed of the noise and the shake.
+    name : str
+        Name for the benchmark's table and file names.
     """
 
     shots: Sequence[Shot]

@@ -26,7 +26,8 @@ starts a new shot when its change
    :data:`LOOKAHEAD` frames comes back to the picture before it and is no cut.
 
 So the decision on a frame comes :data:`LOOKAHEAD` frames after it (at the end of the
-clip, with the frames there are). Costs about 0.1 ms a frame on top of the thumbnail.
+clip, with the frames there are). Costs about 0.2 ms a frame on top of the thumbnail
+(0.6 ms for a 1080p frame).
 """
 
 from __future__ import annotations
