@@ -383,8 +383,11 @@ def plan_auto_lambda(correction: Correction, input: str | Path, mu: float | None
     from dataclasses import replace
 
     from zbvideo.plan import plan_clip
+    from zbvideo.progress import warn
 
     res = plan_clip(input, correction, mu=mu)
+    for note in res.evidence.warnings:  # e.g. a missing lens: one line each
+        warn(note)
     static = res.static_field
     if static is not None:
         return replace(correction, lam=static), None

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MIN_CHAIN", "MIN_SAGITTA", "MIN_TURN_DEG", "curved_edges", "lens_hint"]
+__all__ = ["MIN_ARCS", "MIN_CHAIN", "MIN_SAGITTA", "MIN_TURN_DEG", "curved_edges", "lens_hint"]
 
 #: Shortest chain counted, as a fraction of the picture's diagonal.
 MIN_CHAIN = 0.15
@@ -30,6 +30,10 @@ MIN_CHAIN = 0.15
 MIN_TURN_DEG = 8.0
 #: Least sagitta (largest distance from the chord) over the chord's length.
 MIN_SAGITTA = 0.02
+#: Least mean number of arcs per analysed frame that warns (measured: real photographs
+#: taken as 110° pictures 0–3, a cup's round rim among them; a render through a GoPro
+#: HERO9 Wide lens analysed with --hfov alone 8, with its lens 0).
+MIN_ARCS = 5.0
 #: Largest turn at one joint (degrees) and largest gap between linked ends (× diagonal).
 _JOINT_DEG, _GAP = 25.0, 0.012
 
@@ -165,7 +169,7 @@ def lens_hint(curved: list[int], straight: list[int]) -> str | None:
         return None
     c = float(np.mean(curved))
     s = float(np.mean(straight)) if straight else 0.0
-    if abs(c) < 2.0 or abs(c) < 0.5 * s:
+    if abs(c) < MIN_ARCS or abs(c) < 0.1 * s:
         return None
     how = ("bow outwards (barrel): the lens is missing or its correction too weak"
            if c > 0 else "bow inwards (pincushion): the lens's correction is too strong")

@@ -35,6 +35,10 @@ def run_plan(src: str | Path, out: str | Path, correction: Correction, *,
         check_plot_path(report, overwrite)
     res = plan_clip(inp, correction, prefer=prefer, mu=mu, rate=rate,
                     analysis_width=analysis_width)
+    from zbvideo.progress import warn
+
+    for note in res.evidence.warnings:  # e.g. a missing lens: one line each
+        warn(note)
     with atomic_output(target, replace=overwrite) as tmp:
         tmp.write_text(res.toml(), encoding="utf-8")
     if report is not None:
