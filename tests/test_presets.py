@@ -16,6 +16,7 @@ from zbvideo.errors import ConfigError
 from zbvideo.io.calibration import load_calibration
 from zbvideo.jobspec import correction_from_settings
 from zbvideo.presets import (
+    Preset,
     list_presets,
     load_preset,
     merge_settings,
@@ -260,3 +261,38 @@ def test_shipped_lens_preset_corrects_a_picture(tmp_path: Path, run_cli) -> None
     s = json.loads(r.stdout)
     assert s["fov_source"] == "lens" and s["hfov_deg"] == pytest.approx(115.66, abs=0.01)
     assert s["lambda"] == "0.25"
+
+
+# -- no empty output pixel ---------------------------------------------------------------------
+#: Width (px) the presets are checked at; the height keeps the calibration's aspect.
+_CHECK_WIDTH = 640
+
+
+def _calibration_size(p: Preset) -> tuple[int, int]:
+    """The preset's calibration size: its lens file's, else the ``N:M`` of its mode."""
+    corr = correction_from_settings(p.settings)
+    if corr.lens is not None:
+        return int(corr.lens.lens.width), int(corr.lens.lens.height)
+    mode = tomllib.loads(p.text)["camera"]["mode"]
+    m = re.search(r"(\d+):(\d+)", mode)
+    assert m, f"{p.name}: a preset without a lens states its aspect (N:M) in camera.mode"
+    return int(m[1]) * 1000, int(m[2]) * 1000
+
+
+_SHIPPED = sorted(p.name for p in list_presets() if p.origin == "shipped")
+
+
+@pytest.mark.parametrize("name", _SHIPPED)
+def test_shipped_presets_leave_no_empty_output_pixel(name: str) -> None:
+    """Every shipped preset, at its own settings (λ, framing, lens) and its calibration's
+    aspect, fills every output pixel: the grid's out-of-source mask is empty. (A preset
+    that cannot would have to say why in a comment; none does.)"""
+    from zbvideo.maps.static import build_grid
+
+    p = load_preset(name)
+    cw, ch = _calibration_size(p)
+    w, h = _CHECK_WIDTH, round(_CHECK_WIDTH * ch / cw)
+    grid = build_grid(correction_from_settings(p.settings).transform(w, h))
+    empty = 0 if grid.valid is None else int((~grid.valid).sum())
+    assert empty == 0, f"{name}: {empty} empty output pixels at {w}x{h}"
+    assert np.isfinite(grid.map_x).all() and (grid.map_x >= 0).all()
