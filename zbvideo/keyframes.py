@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
-from zbvideo.errors import ConfigError
+from zbvideo.errors import ConfigError, InvalidArgumentError
 from zbvideo.geometry.projection import LambdaField
 
 if TYPE_CHECKING:
@@ -245,18 +245,89 @@ class Keyframes:
                 raise ConfigError(
                     f"{self.source}: [[key]] #{a + 1} and #{b + 1} are both at "
                     f"{float(times[a]):g} s: each key needs its own time")
-        union = sorted({d for k in self.keys for d, _ in k.directions})
+        union, rows = self._rows()
+        return LambdaTrack(tuple(times[j] for j in order), union,
+                           np.asarray([rows[j] for j in order], dtype=np.float64),
+                           self.smoothing)
+
+    def _rows(self) -> tuple[tuple[float, ...], list[list[float]]]:
+        """The union of the keys' directions (degrees) and each key's λ there, in file order
+        (a key lacking a direction gives its global λ there)."""
+        union = tuple(sorted({d for k in self.keys for d, _ in k.directions}))
         rows = []
-        for j in order:
-            k = self.keys[j]
+        for k in self.keys:
             if not union:
                 assert k.lam is not None
                 rows.append([k.lam])
             else:
                 given = dict(k.directions)
-                rows.append([given.get(d, k.lam) for d in union])  # type: ignore[arg-type]
-        return LambdaTrack(tuple(times[j] for j in order), tuple(union),
-                           np.asarray(rows, dtype=np.float64), self.smoothing)
+                rows.append([given.get(d, k.lam) for d in union])  # type: ignore[misc]
+        return union, rows  # type: ignore[return-value]
+
+    @property
+    def is_static(self) -> bool:
+        """True when every key gives the same λ field, so λ never changes over time
+        (one key, or keys that all agree); known without the frame rate."""
+        _, rows = self._rows()
+        return all(r == rows[0] for r in rows)
+
+    def field_at(self, t: Fraction | None, frame_rate: Fraction | None = None,
+                 flag: str = "a time") -> LambdaField:
+        """The λ field in effect at one moment, for a view of one instant (a preview, an
+        exported map): :meth:`LambdaTrack.field_at` of :meth:`track`, the same evaluation
+        the video pipeline's grid schedule (:class:`~zbvideo.maps.schedule.GridSchedule`)
+        makes for the frame at ``t``.
+
+        Parameters
+        ----------
+        t : Fraction or None
+            Seconds from the clip's first frame (≥ 0). None is allowed only when λ does not
+            change over time (:attr:`is_static`), and then means 0.
+        frame_rate : Fraction, optional
+            Frames per second, for keys given by ``frame``.
+        flag : str
+            How the caller names the time (e.g. ``"--time SECONDS"``), for the message.
+
+        Returns
+        -------
+        LambdaField
+            The field at ``t``.
+
+        Raises
+        ------
+        InvalidArgumentError
+            ``t`` is None and λ changes over time, or ``t`` is negative.
+        ConfigError
+            As :meth:`track` (a frame key without a frame rate, two keys at one time), when
+            λ changes over time.
+        """
+        self.check_moment(t, flag)
+        if self.is_static:  # the same field at every time: no frame rate needed
+            union, rows = self._rows()
+            return LambdaTrack((Fraction(0),), union, np.asarray(rows[:1])).field_at(0)
+        return self.track(frame_rate).field_at(Fraction(0) if t is None else t)
+
+    def check_moment(self, t: Fraction | None, flag: str = "a time") -> None:
+        """Refuse a moment :meth:`field_at` cannot show (before any work).
+
+        Parameters
+        ----------
+        t : Fraction or None
+            Seconds from the clip's first frame, or None for "not given".
+        flag : str
+            How the caller names the time, for the message.
+
+        Raises
+        ------
+        InvalidArgumentError
+            ``t`` is None and λ changes over time, or ``t`` is negative.
+        """
+        if t is None and not self.is_static:
+            raise InvalidArgumentError(
+                f"--keyframes {self.source}: λ changes over time ({len(self.keys)} keys): "
+                f"give {flag} to choose the moment shown")
+        if t is not None and t < 0:
+            raise InvalidArgumentError(f"time {float(t):g} s is negative: give seconds from 0")
 
 
 def _parse_key(item: object, where: str) -> Key:

@@ -30,7 +30,7 @@ import struct
 from dataclasses import replace
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,6 +43,9 @@ from zbvideo.errors import DecodeError, InvalidArgumentError
 from zbvideo.io.output import check_input, check_output
 from zbvideo.io.probe import is_still_image
 from zbvideo.settings import Correction
+
+if TYPE_CHECKING:
+    from zbvideo.keyframes import Keyframes
 
 __all__ = ["OVERLAYS", "check_request", "compose", "decode_frame", "pick_frame", "preview_frame",
            "show_video", "summarize", "video_warper", "write_picture"]
@@ -107,9 +110,13 @@ def pick_frame(source: Any, index: int | None = None,
         at = _middle(source)
     seeked = False
     if at is not None and at > 0 and tb:
+        target = int(at / tb) + start
+        if target >= 2**63:  # past any pts a stream can hold
+            raise InvalidArgumentError(
+                f"time {at} s is beyond the end of the clip; give a time from 0 up to the "
+                "last frame's", filename=source.path)
         # The keyframe at or before the time (then decode forwards to it).
-        source.container.seek(int(at / tb) + start, stream=stream, backward=True,
-                              any_frame=False)
+        source.container.seek(target, stream=stream, backward=True, any_frame=False)
         seeked = True
     n = 0
     prev = None
@@ -254,7 +261,8 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
                   at: Fraction | None = None, compare: bool = False,
                   overlay: str | None = None, color: ColorOptions | None = None,
                   display: str | None = None, view: str | None = None,
-                  overwrite: bool = False, quality: int = 95) -> dict[str, Any]:
+                  overwrite: bool = False, quality: int = 95,
+                  keyframes: Keyframes | None = None) -> dict[str, Any]:
     """Write one frame, corrected (optionally before | after, with a K/D heatmap), as sRGB.
 
     Parameters
@@ -285,6 +293,13 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
         Replace an existing output.
     quality : int
         JPEG/WebP quality.
+    keyframes : Keyframes, optional
+        λ over time (video): the frame is corrected with the λ field in effect at its
+        own time, :meth:`~zbvideo.keyframes.Keyframes.field_at` (the evaluation the
+        video pipeline makes for that frame), instead of ``correction``'s λ. The
+        preview's grid is the exact one of that field; a ``zbvideo correct`` run
+        serves frames between keys from blended or tabulated grids, within
+        :data:`~zbvideo.maps.schedule.TOLERANCE_PX` (0.05 px) of it.
 
     Returns
     -------
@@ -292,7 +307,9 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
         ``input``, ``output``, ``still``, ``frame_pts``, ``time``, ``size``, ``hdr``,
         ``source_colorspace``, ``display``, ``view``, ``color``, ``corrected``,
         ``compare``, ``overlay`` (``{"function", "max", "scale_max"}`` or None), ``correction``
-        (with the λ in effect), ``geometry``.
+        (with the λ in effect), ``geometry``; with ``keyframes`` also ``keyframes``
+        (``source``, ``time_s``: the frame's time the field was taken at, ``lambda``:
+        the field, and the track's summary).
 
     Raises
     ------
@@ -314,13 +331,24 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
         if index not in (None, 0) or at is not None:
             raise InvalidArgumentError("a still picture has one frame: leave out the "
                                        "frame number or time", filename=src_p)
+        if keyframes is not None and correction is not None:
+            # A still is one moment: only a λ that never changes applies (else refused).
+            if not keyframes.is_static:
+                raise InvalidArgumentError(
+                    "keyframes vary λ over time and apply to video, not to a still picture; "
+                    "give one λ (--lambda or --lambda-at)", filename=src_p)
+            correction = replace(correction, lam=keyframes.field_at(None))
         r = _still(src_p, correction, color, ctx, display, view)
     else:
-        r = _video(src_p, correction, index, at, color, ctx, display, view)
+        r = _video(src_p, correction, index, at, color, ctx, display, view, keyframes)
+        correction = r["correction"]
     rgb, ov = compose(r, correction, compare=compare, overlay=overlay)
     dropped = write_picture(out_p, rgb, quality=quality, overwrite=overwrite)
-    return summarize(r, rgb, ov, correction, compare=compare, src=src_p, out=out_p,
-                     dropped=dropped)
+    summary = summarize(r, rgb, ov, correction, compare=compare, src=src_p, out=out_p,
+                        dropped=dropped)
+    if r.get("keyframes") is not None:
+        summary["keyframes"] = r["keyframes"]
+    return summary
 
 
 def check_request(correction: Correction | None, *, index: int | None = None,
@@ -465,20 +493,43 @@ def _still(src_p: Path, correction: Correction | None, color: ColorOptions, ctx:
 
 def _video(src_p: Path, correction: Correction | None, index: int | None,
            at: Fraction | None, color: ColorOptions, ctx: Any, display: str | None,
-           view: str | None) -> dict[str, Any]:
-    """Before/after display pictures of one video frame."""
+           view: str | None, keyframes: Keyframes | None = None) -> dict[str, Any]:
+    """Before/after display pictures of one video frame (``correction``: the one used,
+    with the keyframes' λ at the frame's time; ``keyframes``: their summary or None)."""
     from zbvideo.io.decode import open_video
 
     source = open_video(src_p)
     try:
         frame, t, tags = decode_frame(source, index, at)
         warped = None
+        kf_summary = None
+        if correction is not None and keyframes is not None:
+            correction, kf_summary = _keyframed(correction, keyframes, source, t, src_p)
         if correction is not None:
             warper, tf, summary = video_warper(source, correction, tags, color, ctx)
             warped = (warper.warp(frame), tf, summary)
-        return show_video(source, frame, t, tags, warped, color, ctx, display, view)
+        r = show_video(source, frame, t, tags, warped, color, ctx, display, view)
+        r["correction"], r["keyframes"] = correction, kf_summary
+        return r
     finally:
         source.close()
+
+
+def _keyframed(correction: Correction, keyframes: Keyframes, source: Any,
+               t: Fraction | None, src_p: Path) -> tuple[Correction, dict[str, Any]]:
+    """The correction with the keyframes' λ field at the frame's time ``t`` (seconds from the
+    stream's start), and the summary of what was taken."""
+    if t is None and not keyframes.is_static:
+        raise InvalidArgumentError("the frame has no time stamp, so the keyframes' λ at it is "
+                                   "unknown: give one λ (--lambda or --lambda-at)",
+                                   filename=src_p)
+    field = keyframes.field_at(t, source.rate)
+    track = keyframes.track(source.rate)
+    return replace(correction, lam=field), {
+        "source": keyframes.source, "time_s": None if t is None else float(t),
+        "lambda": field.describe(),
+        "lambda_at": [[a, v] for a, v in zip(field.angles_deg, field.values, strict=True)],
+        **track.describe()}
 
 
 def decode_frame(source: Any, index: int | None = None,

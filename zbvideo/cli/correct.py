@@ -44,7 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     pv.add_argument("--preview-at", metavar="TIME",
                     help="video: the frame showing at TIME seconds (e.g. 2.5 or 1001/30000; "
                          "the last frame starting at or before it); default the middle of "
-                         "the clip, or its first frame when the duration is unknown")
+                         "the clip, or its first frame when the duration is unknown; with "
+                         "--keyframes the λ in effect at that frame's time (needed when the "
+                         "keys vary)")
     pv.add_argument("--preview-overlay", choices=["K", "D", "none"], default="none",
                     help="blend a heatmap of the curvature (K) or direct-view (D) error of the "
                          "correction over the after picture (default none)")
@@ -63,30 +65,44 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
+#: Largest time a flag accepts, seconds (about 31 700 years: past any clip, and far from
+#: overflowing a 64-bit pts at any time base the seek uses).
+MAX_TIME_S = 10**12
+
+
 def parse_time(text: str, flag: str) -> Fraction:
-    """Seconds as an exact Fraction (``2.5``, ``1001/30000``); ≥ 0."""
+    """Seconds as an exact Fraction (``2.5``, ``1001/30000``); from 0 to :data:`MAX_TIME_S`.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Not a number (``nan``, ``inf`` and words included), negative, or too large.
+    """
     try:
         t = Fraction(text)
     except (ValueError, ZeroDivisionError):
         raise InvalidArgumentError(f"{flag} {text!r} is not a number of seconds") from None
     if t < 0:
         raise InvalidArgumentError(f"{flag} {text} is negative: give seconds from the start")
+    if t > MAX_TIME_S:
+        raise InvalidArgumentError(f"{flag} {text} is too large: give seconds from the start "
+                                   f"(at most {MAX_TIME_S:g})")
     return t
 
 
 def _preview(args: argparse.Namespace, job: JobSpec) -> int:
-    """``--preview``: one frame before/after, then stop (the job is not run)."""
+    """``--preview``: one frame before/after, then stop (the job is not run); with keyframes,
+    at the λ in effect at the frame's time (``--preview-at``, needed when the keys vary)."""
     from zbvideo.preview import preview_frame
 
-    if job.keyframes is not None:
-        raise InvalidArgumentError("--preview shows one λ: give --lambda, --lambda-at or --mu, "
-                                   "not --keyframes")
     at = parse_time(args.preview_at, "--preview-at") if args.preview_at is not None else None
+    if job.keyframes is not None and at is None:
+        job.keyframes.check_moment(None, "--preview-at SECONDS")  # unless λ is static
     src = check_input(args.input)
     summary = preview_frame(
         src, args.preview, job.correction, at=at, compare=True,
         overlay=None if args.preview_overlay == "none" else args.preview_overlay,
-        color=job.color, overwrite=args.overwrite)
+        color=job.color, overwrite=args.overwrite, keyframes=job.keyframes)
     if args.json:
         print_json(summary)
     return 0

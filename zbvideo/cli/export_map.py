@@ -9,17 +9,30 @@
 with its pixel aspect ratio, from ``--like INPUT``); the map's own size is the
 output size (``--output-size``, default the footage's). ``stmap`` writes one
 32-bit float EXR; ``ffmpeg-remap`` writes ``MAP_x.pgm`` and ``MAP_y.pgm``.
+
+With ``--keyframes FILE`` the map is that of the λ field in effect at
+``--time T`` (seconds from the clip's first frame; needed when the keys vary),
+:meth:`zbvideo.keyframes.Keyframes.field_at`, the evaluation the video pipeline
+makes for the frame at T. The map is the exact grid of that field (a
+``zbvideo correct`` run serves frames between keys from blended or tabulated
+grids, within 0.05 px of it). Keys given by ``frame`` need ``--like VIDEO``
+for the frame rate; with ``--like VIDEO`` a T at or past the clip's stated
+duration is refused.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from pathlib import Path
+from typing import Any
 
 from zbvideo.cli.common import add_geometry_args, job_from_args, print_json
+from zbvideo.cli.correct import parse_time
 from zbvideo.errors import InvalidArgumentError
 from zbvideo.io.output import check_input, check_output
+from zbvideo.jobspec import JobSpec
 from zbvideo.maps.static import build_grid
 from zbvideo.settings import parse_size
 
@@ -45,6 +58,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="size of the corrected output, i.e. of the map (default: the footage's)")
     p.add_argument("--format", choices=FORMATS, default="stmap",
                    help="stmap (default): one EXR; ffmpeg-remap: MAP_x.pgm and MAP_y.pgm")
+    p.add_argument("--time", metavar="SECONDS",
+                   help="with --keyframes: the map of the λ in effect at this time from the "
+                        "clip's first frame (e.g. 2.5 or 1001/30000); needed when the keys "
+                        "vary")
     p.add_argument("-o", "--output", required=True, metavar="MAP",
                    help="output file (for ffmpeg-remap: the prefix of the two maps)")
     add_geometry_args(p, output_size=False)
@@ -53,11 +70,24 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-def _footage(args: argparse.Namespace) -> tuple[int, int, float, Path | None]:
-    """Footage width, height, pixel aspect ratio, and the --like file if any."""
+@dataclass(frozen=True)
+class _Footage:
+    """What the map is for: size (px), pixel aspect, the ``--like`` file, and for a video its
+    frame rate (frames/s) and stated duration (s), each None when unknown."""
+
+    width: int
+    height: int
+    par: float
+    like: Path | None
+    rate: Fraction | None = None
+    duration: Fraction | None = None
+
+
+def _footage(args: argparse.Namespace) -> _Footage:
+    """The footage of ``--size`` or ``--like``."""
     if args.input_size:
         w, h = parse_size(args.input_size)
-        return w, h, 1.0, None
+        return _Footage(w, h, 1.0, None)
     src = check_input(args.like)
     from zbvideo.io.probe import is_still_image
 
@@ -65,27 +95,54 @@ def _footage(args: argparse.Namespace) -> tuple[int, int, float, Path | None]:
         from zbvideo.io.stills import read_image
 
         img, _ = read_image(src)
-        return int(img.shape[1]), int(img.shape[0]), 1.0, src
+        return _Footage(int(img.shape[1]), int(img.shape[0]), 1.0, src)
     from zbvideo.io.decode import open_video
 
     vs = open_video(src)
     try:
         par = Fraction(vs.pixel_aspect) if vs.pixel_aspect else Fraction(1)
-        return int(vs.width), int(vs.height), float(par), src
+        stream = vs.stream
+        duration = None
+        if stream.duration and vs.time_base:
+            duration = Fraction(stream.duration) * Fraction(vs.time_base)
+        elif vs.container.duration:  # AV_TIME_BASE units (microseconds)
+            duration = Fraction(vs.container.duration, 1_000_000)
+        return _Footage(int(vs.width), int(vs.height), float(par), src,
+                        Fraction(vs.rate) if vs.rate else None, duration)
     finally:
         vs.close()
+
+
+def _moment(args: argparse.Namespace, job: JobSpec, foot: _Footage) -> dict[str, Any] | None:
+    """Check ``--time`` against ``--keyframes`` and the footage; the keyframes' summary."""
+    at = parse_time(args.time, "--time") if args.time is not None else None
+    kf = job.keyframes
+    if kf is None:
+        if at is not None:
+            raise InvalidArgumentError("--time picks the moment of --keyframes FILE: give "
+                                       "--keyframes, or drop --time")
+        return None
+    kf.check_moment(at, "--time SECONDS")
+    if at is not None and foot.duration is not None and at >= foot.duration:
+        raise InvalidArgumentError(
+            f"--time {float(at):g} s is beyond the end of {foot.like} "
+            f"({float(foot.duration):g} s); give a time from 0 up to the last frame's")
+    return {"source": kf.source, "time_s": None if at is None else float(at)}
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``export-map``; returns the exit status."""
     job = job_from_args(args)
     correction = job.correction
-    if job.keyframes is not None:
-        raise InvalidArgumentError(
-            f"--keyframes {job.keyframes.source}: export-map writes one map, but keyframes vary "
-            "λ over time; give --lambda or --lambda-at"
-        )
-    w, h, par, like = _footage(args)
+    foot = _footage(args)
+    keys = _moment(args, job, foot)
+    if keys is not None:
+        assert job.keyframes is not None
+        at = None if args.time is None else parse_time(args.time, "--time")
+        field = job.keyframes.field_at(at, foot.rate, "--time SECONDS")
+        correction = replace(correction, lam=field)
+        keys["lambda"] = field.describe()
+    w, h, par, like = foot.width, foot.height, foot.par, foot.like
     inputs = [like] if like is not None else []
     if args.lens:
         inputs.append(Path(args.lens))
@@ -116,5 +173,6 @@ def run(args: argparse.Namespace) -> int:
             "map_size": [tf.width, tf.height],
             "empty_pixels": 0 if grid.valid is None else int((~grid.valid).sum()),
             "geometry": tf.describe(),
+            **({} if keys is None else {"keyframes": keys}),
         })
     return 0

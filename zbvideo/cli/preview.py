@@ -1,7 +1,9 @@
 """``zbvideo preview VIDEO -o OUT.png``: one corrected frame, shown through an OCIO display/view.
 
 A thin command over :func:`zbvideo.preview.preview_frame`, the same function as
-``zbvideo correct --preview`` (which always writes before | after).
+``zbvideo correct --preview`` (which always writes before | after). With
+``--keyframes FILE`` the frame (``--time`` or ``--frame``; needed when the keys
+vary) is corrected with the λ field in effect at its time.
 """
 
 from __future__ import annotations
@@ -37,7 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                          "first when its duration is unknown)")
     at.add_argument("--time", metavar="SECONDS",
                     help="the frame showing at this time from the start (the last one starting "
-                         "at or before it), e.g. 2.5 or 1001/30000")
+                         "at or before it), e.g. 2.5 or 1001/30000; with --keyframes it is "
+                         "corrected with the λ in effect at that frame's time (needed when "
+                         "the keys vary)")
     shown = p.add_mutually_exclusive_group()
     shown.add_argument("--original", action="store_true",
                        help="show the frame uncorrected (a 'before' picture)")
@@ -62,20 +66,20 @@ def run(args: argparse.Namespace) -> int:
     """Run ``preview``; returns the exit status."""
     from zbvideo.preview import preview_frame
 
-    correction, color = None, color_options_from_args(args)
+    correction, color, keyframes = None, color_options_from_args(args), None
+    at = parse_time(args.time, "--time") if args.time is not None else None
     if not args.original:
         job = job_from_args(args)
-        if job.keyframes is not None:
-            raise InvalidArgumentError("preview shows one frame: give --lambda, not --keyframes")
-        correction, color = job.correction, job.color
+        correction, color, keyframes = job.correction, job.color, job.keyframes
+        if keyframes is not None and args.frame is None:
+            keyframes.check_moment(at, "--time SECONDS (or --frame N)")
     if args.original and args.overlay:
         raise InvalidArgumentError("--overlay shows the correction's error: drop --original")
     summary = preview_frame(
-        args.input, args.output, correction, index=args.frame,
-        at=parse_time(args.time, "--time") if args.time is not None else None,
+        args.input, args.output, correction, index=args.frame, at=at,
         compare=args.compare, overlay=args.overlay,
         color=color, display=args.display, view=args.view,
-        overwrite=args.overwrite, quality=args.quality)
+        overwrite=args.overwrite, quality=args.quality, keyframes=keyframes)
     if args.json:
         print_json(summary)
     return 0
