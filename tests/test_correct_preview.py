@@ -132,9 +132,11 @@ def test_still_preview_with_k_overlay(tmp_path: Path, textured_bgr: np.ndarray,
     s = json.loads(r.stdout)
     assert s["still"] is True and s["size"] == [2 * w + GAP, h] and s["correction"]["mu"] == 0.5
     px = cv2.imread(str(prev))
-    # 8-bit pictures are display-referred: both halves are the pixels themselves.
+    # 8-bit pictures are display-referred: both halves are the pixels themselves (below
+    # the captions: at 160 px the after caption wraps onto a second line).
+    rows = 2 * LABEL_ROWS
     assert np.array_equal(px[LABEL_ROWS:, :w], textured_bgr[LABEL_ROWS:])
-    assert np.array_equal(px[LABEL_ROWS:, w + GAP:], cv2.imread(str(out))[LABEL_ROWS:])
+    assert np.array_equal(px[rows:, w + GAP:], cv2.imread(str(out))[rows:])
     r = run_cli("correct", src, "--preview", heat, "--hfov", "120", "--lambda", "0.5",  # type: ignore[operator]
                 "--preview-overlay", "K", "--json")
     assert r.returncode == 0, r.stderr
@@ -146,8 +148,8 @@ def test_still_preview_with_k_overlay(tmp_path: Path, textured_bgr: np.ndarray,
     assert ov["function"] == "K"
     assert 0.97 * k_sup <= ov["max"] <= k_sup * (1 + 1e-6)
     assert ov["scale_max"] == ov["max"]
-    a = cv2.imread(str(heat))[LABEL_ROWS:, w + GAP:]
-    assert not np.array_equal(a, px[LABEL_ROWS:, w + GAP:])  # the heatmap is blended in
+    a = cv2.imread(str(heat))[rows:, w + GAP:]
+    assert not np.array_equal(a, px[rows:, w + GAP:])  # the contour lines are drawn
 
 
 def test_hdr_preview_is_tone_mapped(tmp_path: Path, run_main: object) -> None:

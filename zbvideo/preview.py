@@ -11,10 +11,12 @@ values as washed-out grey; so do float (EXR) stills
 (:func:`~zbvideo.color.display.to_display`, scene-linear). 8- and 16-bit
 stills are display-referred already and are shown as they are (16-bit scaled
 to 8). Optionally the picture is the frame *before* and *after*, side by side,
-with a heatmap of the correction's curvature (K) or direct-view (D) error
-(paper §5.2, :func:`zbvideo.analysis.output_error_maps`) blended over the
-after half. The picture is written as 8-bit sRGB with an sRGB ICC profile.
-The input is never touched.
+with contour lines of the correction's curvature (K) or direct-view (D) error
+(paper §5.2, :func:`zbvideo.analysis.output_error_maps`) and their legend drawn on
+the after half (its other pixels left as they are: the overlay explains the
+picture without darkening it). Captions are drawn once and outlined by dilating
+that drawing (:func:`caption_masks`), so outline and text coincide. The picture
+is written as 8-bit sRGB with an sRGB ICC profile. The input is never touched.
 
 Which frame. ``at`` is a time in seconds from the stream's start (exact, a
 ``Fraction``): the frame shown then, the last whose ``pts × time_base`` is
@@ -47,8 +49,9 @@ from zbvideo.settings import Correction
 if TYPE_CHECKING:
     from zbvideo.keyframes import Keyframes
 
-__all__ = ["OVERLAYS", "check_request", "compose", "decode_frame", "pick_frame", "preview_frame",
-           "show_video", "summarize", "video_warper", "write_picture"]
+__all__ = ["OVERLAYS", "caption_masks", "caption_scale", "check_request", "compose",
+           "decode_frame", "pick_frame", "preview_frame", "show_video", "summarize",
+           "video_warper", "write_picture"]
 
 #: Error functions an overlay can show.
 OVERLAYS = ("K", "D")
@@ -192,24 +195,162 @@ def _still_display(image: NDArray, exr: Any, ctx: Any, colorspace: str | None,
                       view=view, hdr=False)
 
 
-def _label(img: NDArray[np.uint8], text: str) -> None:
-    """Write a line of text at the top left (white on a dark outline), in place."""
+#: Caption font (OpenCV's Hershey simplex) and the smallest scale it is drawn at: about
+#: 9 px capitals, legible on the 150-650 px pictures of a 320-1300 px wide preview.
+_FONT = 0  # cv2.FONT_HERSHEY_SIMPLEX
+_MIN_SCALE = 0.4
+
+#: Pictures narrower than this keep a caption on one line (clipped), not wrapped.
+_WRAP_MIN_WIDTH = 120
+
+#: The overlay's contour levels, as fractions of the colour scale's end.
+_LEVELS = (0.2, 0.4, 0.6, 0.8)
+
+
+def caption_scale(width: int, height: int) -> tuple[float, int, int]:
+    """Font scale, stroke thickness and outline radius (px) of captions on a picture.
+
+    Parameters
+    ----------
+    width, height : int
+        The picture's size in pixels (one half of a before | after preview).
+
+    Returns
+    -------
+    scale : float
+        OpenCV font scale (≥ 0.4: capitals about 9 px tall; grows with the picture,
+        1.2 at 1920x1080).
+    thickness : int
+        Stroke width of the glyphs, px.
+    radius : int
+        Width of the dark outline around the glyphs, px.
+    """
+    scale = max(_MIN_SCALE, min(width, height * 16 / 9) / 1600.0)
+    th = max(1, round(scale * 1.5))
+    return scale, th, max(1, round(scale * 2.0))
+
+
+def caption_masks(img_shape: tuple[int, ...], text: str, org: tuple[int, int],
+                  scale: float, thickness: int,
+                  radius: int) -> tuple[NDArray[np.uint8], NDArray[np.uint8], int]:
+    """The coverage of a caption's glyphs and of their outline (0-255, anti-aliased).
+
+    The text is drawn once; its outline is that one drawing dilated by a disc of
+    ``radius`` px, so outline and glyphs share their metrics and cannot drift apart
+    (OpenCV 5 advances each glyph by the stroke thickness: two drawings at two
+    thicknesses do). Long text is wrapped at spaces to the picture's width
+    (pictures of :data:`_WRAP_MIN_WIDTH` px and more).
+
+    Parameters
+    ----------
+    img_shape : tuple of int
+        Shape of the picture, ``(H, W, ...)``.
+    text : str
+        The caption (ASCII).
+    org : (int, int)
+        Left end of the first line's baseline, px.
+    scale : float
+        Font scale.
+    thickness, radius : int
+        Stroke width and outline width, px.
+
+    Returns
+    -------
+    text : numpy.ndarray of uint8, shape (H, W)
+        Glyph coverage.
+    outline : numpy.ndarray of uint8, shape (H, W)
+        Coverage of the glyphs dilated by ``radius`` (covers ``text``).
+    bottom : int
+        First row below the caption and its outline.
+    """
     import cv2
 
-    scale = max(0.35, img.shape[0] / 900.0)
-    th = max(1, round(scale * 1.5))
-    org = (max(3, round(6 * scale)), max(10, round(18 * scale)))
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), th + 2, cv2.LINE_AA)
-    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), th,
-                cv2.LINE_AA)
+    h, w = img_shape[:2]
+    lines = _wrap(text, w - 2 * org[0], scale, thickness) if w >= _WRAP_MIN_WIDTH else [text]
+    (_, th_px), base = cv2.getTextSize("Ag", _FONT, scale, thickness)
+    step = th_px + base + 2 * radius + 1
+    mask = np.zeros((h, w), np.uint8)
+    y = org[1]
+    for line in lines:
+        cv2.putText(mask, line, (org[0], y), _FONT, scale, 255, thickness, cv2.LINE_AA)
+        y += step
+    k = 2 * radius + 1
+    outline = cv2.dilate(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    return mask, outline, min(h, y - step + base + radius + 1)
+
+
+def _wrap(text: str, width: int, scale: float, thickness: int) -> list[str]:
+    """Greedy wrap at spaces so that each line fits ``width`` px (a word wider stays whole)."""
+    import cv2
+
+    lines: list[str] = []
+    for word in text.split(" "):
+        trial = word if not lines else f"{lines[-1]} {word}"
+        if lines and cv2.getTextSize(trial, _FONT, scale, thickness)[0][0] <= width:
+            lines[-1] = trial
+        else:
+            lines.append(word)
+    return lines or [""]
+
+
+def _draw_caption(img: NDArray[np.uint8], text: str, org: tuple[int, int], scale: float,
+                  thickness: int, radius: int) -> int:
+    """Draw white text on a black outline into ``img`` (RGB uint8), in place; returns the
+    first row below it."""
+    mask, outline, bottom = caption_masks(img.shape, text, org, scale, thickness, radius)
+    drawn = np.flatnonzero(outline.any(axis=1))
+    if drawn.size:
+        rows = slice(int(drawn[0]), int(drawn[-1]) + 1)
+        _composite(img[rows], outline[rows], (0, 0, 0))
+        _composite(img[rows], mask[rows], (255, 255, 255))
+    return bottom
+
+
+def _composite(img: NDArray[np.uint8], alpha: NDArray[np.uint8],
+               color: tuple[int, int, int]) -> None:
+    """``img = img·(1-a) + color·a`` with ``a = alpha/255`` (uint8 images), in place."""
+    a = alpha.astype(np.float32)[..., None] * np.float32(1.0 / 255.0)
+    if not a.any():
+        return
+    out = img.astype(np.float32) * (1.0 - a) + np.asarray(color, np.float32) * a
+    img[...] = np.rint(out).astype(np.uint8)
+
+
+def _label(img: NDArray[np.uint8], text: str) -> None:
+    """Write a caption at the top left (white on a dark outline), in place."""
+    scale, th, r = caption_scale(img.shape[1], img.shape[0])
+    (_, th_px), _ = _text_size(scale, th)
+    org = (max(3, round(6 * scale)), max(10, th_px + r + 2))
+    _draw_caption(img, text, org, scale, th, r)
+
+
+def _text_size(scale: float, thickness: int) -> tuple[tuple[int, int], int]:
+    import cv2
+
+    return cv2.getTextSize("Ag", _FONT, scale, thickness)  # type: ignore[return-value]
+
+
+def _level_colors() -> NDArray[np.uint8]:
+    """RGB colours of the scale from 0 to its end (256 entries): inferno from 30 % up, so
+    that even the lowest level's line stands out on a dark picture."""
+    import cv2
+
+    ramp = np.rint(np.linspace(0.3, 1.0, 256) * 255).astype(np.uint8)[:, None]
+    return cv2.applyColorMap(ramp, cv2.COLORMAP_INFERNO)[:, 0, ::-1].copy()
 
 
 def _overlay(rgb: NDArray[np.uint8], tf: Any, grid: Any,
              which: str) -> tuple[NDArray, float, float]:
-    """Blend a heatmap of K or D (0 → the scale's end) over the after picture.
+    """Contour lines of K or D over the after picture, and a legend (a colour bar).
 
-    Returns the blended picture, the largest value on the frame and the value at
-    the bright end of the colour scale.
+    The picture's own pixels are kept (nothing is blended over it, so it is not darkened):
+    only the lines at :data:`_LEVELS` of the colour scale (1 px wide, 2 px from 1080p),
+    each in its level's colour, and the legend at the bottom left (the bar from 0 to the
+    scale's end, tick marks at the lines' levels, the function's name and the end value)
+    are drawn.
+
+    Returns the picture, the largest value on the frame and the value at the end of the
+    colour scale.
     """
     import cv2
 
@@ -235,16 +376,48 @@ def _overlay(rgb: NDArray[np.uint8], tf: Any, grid: Any,
         norm = cv2.resize(norm.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
         finite = cv2.resize(finite.astype(np.uint8), (w, h),
                             interpolation=cv2.INTER_NEAREST).astype(bool)
-    heat = cv2.applyColorMap(np.rint(np.clip(norm, 0, 1) * 255).astype(np.uint8),
-                             cv2.COLORMAP_INFERNO)[..., ::-1]  # BGR → RGB
+    colors = _level_colors()
     out = rgb.copy()
-    blend = (0.45 * rgb.astype(np.float32) + 0.55 * heat.astype(np.float32))
-    out[finite] = np.rint(blend[finite]).astype(np.uint8)
-    # A colour bar on the right edge: 0 at the bottom, the largest value at the top.
-    bar_w = max(6, w // 40)
-    ramp = np.linspace(255, 0, h).astype(np.uint8)[:, None].repeat(bar_w, axis=1)
-    out[:, w - bar_w:] = cv2.applyColorMap(ramp, cv2.COLORMAP_INFERNO)[..., ::-1]
+    # A pixel is on a level's line when it reaches the level and a 4-neighbour does not;
+    # never beside a pixel without a value (the excluded centre, nothing shown).
+    cross = np.ones((3, 3), np.uint8)
+    cross[0, 0] = cross[0, 2] = cross[2, 0] = cross[2, 2] = 0
+    known = cv2.erode(finite.astype(np.uint8), cross, borderType=cv2.BORDER_REPLICATE) > 0
+    # 1 px up to 720p-sized pictures, 2 px at 1080p ...
+    width = max(1, round(min(w, h * 16 / 9) / 1280))
+    thicken = np.ones((width, width), np.uint8)
+    for level in _LEVELS:
+        above = (norm >= level).astype(np.uint8)
+        inner = cv2.erode(above, cross, borderType=cv2.BORDER_REPLICATE)
+        line = ((above > inner) & known).astype(np.uint8)
+        if width > 1:
+            line = cv2.dilate(line, thicken)
+        out[line > 0] = colors[round(level * 255)]
+    _legend(out, which, scale, colors)
     return out, top, scale
+
+
+def _legend(img: NDArray[np.uint8], which: str, scale_max: float,
+            colors: NDArray[np.uint8]) -> None:
+    """The overlay's legend at the bottom left of ``img`` (RGB uint8), in place: a colour bar
+    from 0 to ``scale_max`` with ticks at the contour levels, and its name and end value."""
+    h, w = img.shape[:2]
+    scale, th, r = caption_scale(w, h)
+    margin = max(3, round(6 * scale))
+    bar_w = int(np.clip(w // 5, 24, 320))
+    bar_h = max(4, round(6 * scale))
+    x0, y1 = margin, h - margin
+    y0 = y1 - bar_h
+    if y0 < 0 or x0 + bar_w + 2 > w:
+        return  # too small a picture for a legend
+    idx = np.rint(np.linspace(0, 255, bar_w)).astype(int)
+    img[y0:y1, x0:x0 + bar_w] = colors[idx][None]
+    for level in _LEVELS:
+        x = x0 + round(level * (bar_w - 1))
+        img[y0:y1, x] = 0
+    _, base = _text_size(scale, th)
+    text = f"{which}: 0 to {scale_max:.3g}"
+    _draw_caption(img, text, (x0, y0 - 2 - base - r), scale, th, r)
 
 
 def _side_by_side(before: NDArray[np.uint8], after: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -281,9 +454,10 @@ def preview_frame(src: str | os.PathLike[str], out: str | os.PathLike[str],
     compare : bool
         Write the frame before (left) and after (right) the correction, side by side.
     overlay : {"K", "D"}, optional
-        Blend a heatmap of that error function of the output map over the
-        corrected picture (0 dark, the frame's largest value bright; a colour
-        bar on the right edge); its largest value is reported.
+        Draw contour lines of that error function of the output map on the
+        corrected picture (at 20, 40, 60 and 80 % of the frame's largest value,
+        coloured from dark to bright; a legend at the bottom left); its largest
+        value is reported. The picture's other pixels are unchanged.
     color : ColorOptions, optional
         Resampling mode, OCIO config, input colour space.
     display, view : str, optional

@@ -48,8 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                          "--keyframes the λ in effect at that frame's time (needed when the "
                          "keys vary)")
     pv.add_argument("--preview-overlay", choices=["K", "D", "none"], default="none",
-                    help="blend a heatmap of the curvature (K) or direct-view (D) error of the "
-                         "correction over the after picture (default none)")
+                    help="draw contour lines (and a legend) of the curvature (K) or direct-view "
+                         "(D) error of the correction on the after picture, which is not "
+                         "darkened (default none)")
     v = p.add_argument_group("video")
     v.add_argument("--codec", metavar="NAME",
                    help="encoder (libx264, libx265, libsvtav1, libvpx-vp9, prores_ks, ffv1 ...); "

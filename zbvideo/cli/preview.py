@@ -48,7 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     shown.add_argument("--compare", action="store_true",
                        help="before and after side by side (as correct --preview)")
     p.add_argument("--overlay", choices=["K", "D"],
-                   help="blend a heatmap of the K or D error over the corrected picture")
+                   help="draw contour lines of the K or D error on the corrected picture, "
+                        "with a legend (the picture is not darkened)")
     add_geometry_args(p)
     add_color_args(p)
     p.add_argument("--display", metavar="NAME",
