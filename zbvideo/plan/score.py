@@ -323,9 +323,12 @@ class Problem:
         rho = rho_of_r(r, lam, R)
         a = drho_dr(r, lam, R) * (1.0 + r * r)
         sin_t = r / np.sqrt(1.0 + r * r)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            b = np.where(r > 0, dlam * (r / R - rho_of_r(r, 0.0, R)) / sin_t, 0.0)
-            c = np.where(r > 0, rho / sin_t, a)
+        # At the centre (and within a subnormal of it, where ρ / sin θ underflows) the map
+        # is conformal: c = a and no shear.
+        centre = r <= 1e-150
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            b = np.where(centre, 0.0, dlam * (r / R - rho_of_r(r, 0.0, R)) / sin_t)
+            c = np.where(centre, a, rho / sin_t)
         # Singular values of [[a, b], [0, c]]: s² = (t ± disc) / 2 with t = a² + b² + c² and
         # disc² = t² - 4a²c² = ((a - c)² + b²)((a + c)² + b²) (no cancellation); then
         # s_min² = a²c² / s_max² and D = (s_max² - s_min²) / s_min² = disc / s_min².
