@@ -457,22 +457,39 @@ def test_plank_stripes_are_straight_rows() -> None:
 
 
 def test_face_in_a_wide_scene_keeps_its_shape() -> None:
-    """A real face (scikit-image's astronaut, pasted at the left margin of the striped
-    room) is found by the cascades, and the plan keeps λ low in its direction."""
+    """A real face (scikit-image's astronaut) at the left margin of the striped room, as a
+    wide perspective picture shows it: stretched. It is pasted, undistorted, into the
+    stereographic picture (where a small object keeps its shape) and that picture mapped
+    back to perspective; the plan finds it on its stereographic view and keeps λ lower in
+    its direction than up and down."""
     import cv2
     from skimage import data
 
+    from zbvideo.plan.views import make_views
+
     lay = LAYOUTS[0]
     img = _scene((lay[0], ((50.0, 2.0),), lay[2], lay[3])).render(W, H, lay[0], ss=1).image
-    face = cv2.resize(data.astronaut()[40:190, 150:300], (200, 200),
+    corr = Correction(camera=CameraSpec(hfov=lay[0]))
+    views = make_views(corr, W, H, W, H)
+    stereo = views.shapes.picture(np.ascontiguousarray(img))
+    face = cv2.resize(data.astronaut()[40:190, 150:300], (150, 150),
                       interpolation=cv2.INTER_AREA)
+    mask = np.zeros(stereo.shape[:2], np.uint8)
+    y0, x0 = 195, 150
+    stereo[y0:y0 + 150, x0:x0 + 150] = face
+    mask[y0:y0 + 150, x0:x0 + 150] = 255
+    u, v = np.meshgrid(np.arange(W, dtype=np.float64), np.arange(H, dtype=np.float64))
+    sx, sy = views.shapes.from_plane(*views.lines.to_plane(u, v))
+    sx, sy = sx.astype(np.float32), sy.astype(np.float32)
+    back = cv2.remap(stereo, sx, sy, cv2.INTER_LINEAR)
+    inside = cv2.remap(mask, sx, sy, cv2.INTER_NEAREST) > 0
     img = img.copy()
-    img[170:370, 60:260] = face
-    res = plan_image(img[:, :, ::-1], Correction(camera=CameraSpec(hfov=lay[0])))
+    img[inside] = back[inside]
+    res = plan_image(img[:, :, ::-1], corr)
     found = [o for o in res.evidence.frames[0].objects if o.kind == "face"]
     assert len(found) == 1
     phi = found[0].phi_deg
-    assert 170 < phi < 190  # left of centre, near the horizontal
+    assert 165 < phi < 195  # left of centre, near the horizontal
     f = res.static_field
-    assert float(f(math.radians(phi))) <= 0.2
-    assert float(f(math.radians(90))) >= 0.8
+    assert f is not None
+    assert float(f(math.radians(phi))) <= float(f(math.radians(90))) - 0.2

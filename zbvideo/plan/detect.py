@@ -116,7 +116,9 @@ def faces(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
     for name, width in (("haarcascade_frontalface_default.xml", FACE_WIDTH),
                         ("haarcascade_profileface.xml", PROFILE_WIDTH)):
         small, k = _reduced(gray, width)
-        eq = cv2.equalizeHist(small)
+        # No whole-picture equalisation: a large flat region (sky, a wall) stretches the
+        # histogram and loses faces the raw cascade finds.
+        eq = small
         w = small.shape[1]
         c = _cascade(name)
         for flip in (False, True) if "profile" in name else (False,):
