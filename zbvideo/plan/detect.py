@@ -110,7 +110,6 @@ def faces(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
     :data:`PROFILE_WIDTH`; in practice faces are found from about a tenth of the picture's
     width (a 35 px face in a 320 px picture).
     """
-    import cv2
 
     boxes: list[tuple[float, float, float, float]] = []
     for name, width in (("haarcascade_frontalface_default.xml", FACE_WIDTH),
