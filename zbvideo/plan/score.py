@@ -52,6 +52,8 @@ _PER_DIRECTION_GAIN = 0.1
 #: two-key field ``0:0,180:1``, :mod:`zbvideo.maps.smoothness`), measured on a reduced grid;
 #: below 1 so the bound also holds at full size.
 BOUND = 0.95
+#: Bound checks of the smooth family's cheapest fields (cheapest first).
+_FAMILY_CHECKS = 24
 #: Bound checks per key and pass of the bounded descent.
 _CHECKS = 2
 #: Harmonics of λ(φ) kept when a descended field is smoothed (0 is the mean).
@@ -437,7 +439,34 @@ class Problem:
             if best is None or c < best[1]:
                 best = (shrunk, c)
         assert best is not None
+        family = self._family_start(angles)
+        if family is not None and family[1] < best[1]:
+            best = family
         return self._bounded_descent(angles, *best)
+
+    def _family_start(self, angles: tuple[float, ...]) -> tuple[F64, float] | None:
+        """The cheapest field within the bound of the smooth family
+        ``c + a₁ cos(φ - p₁) + a₂ cos 2(φ - p₂)`` (clipped to [0, 1]) on a coarse grid of its
+        parameters: all scored in batches, then checked against the bound cheapest first
+        (at most :data:`_FAMILY_CHECKS` checks)."""
+        phi = np.radians(np.asarray(angles))
+        c = np.linspace(0.0, 1.0, 11)[:, None, None, None, None, None]
+        a1 = np.array([0.0, 0.15, 0.3, 0.45])[None, :, None, None, None, None]
+        p1 = np.radians(np.arange(0.0, 360.0, 45.0))[None, None, :, None, None, None]
+        a2 = np.array([0.0, 0.1, 0.2, 0.3])[None, None, None, :, None, None]
+        p2 = np.radians(np.arange(0.0, 180.0, 45.0))[None, None, None, None, :, None]
+        v = c + a1 * np.cos(phi - p1) + a2 * np.cos(2.0 * (phi - p2))
+        v = np.round(np.clip(v, 0.0, 1.0), 4).reshape(-1, phi.size)
+        v = np.unique(v, axis=0)
+        v = v[np.ptp(v, axis=1) >= 0.1]
+        if not len(v):
+            return None
+        costs = np.concatenate([np.atleast_1d(self._grid_cost(v[i:i + 512]))
+                                for i in range(0, len(v), 512)])
+        for j in np.argsort(costs, kind="stable")[:_FAMILY_CHECKS]:
+            if self._ratio(angles, v[j]) <= BOUND:
+                return v[j], float(costs[j])
+        return None
 
     def _ratio(self, angles: tuple[float, ...], vals: F64) -> float:
         assert self.roughness is not None
