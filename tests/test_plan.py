@@ -84,7 +84,7 @@ def _errors(layout: tuple, lam: LambdaField) -> tuple[float, float]:
     cam = Camera.from_hfov(W, H, layout[0])
     tf = ViewTransform(cam, lam)
     sc = _scene(layout)
-    aspect = max(_aspect(*tf.forward(*_outline(s, cam))) for s in sc.spheres)
+    aspect = max((_aspect(*tf.forward(*_outline(s, cam))) for s in sc.spheres), default=1.0)
     dev = 0.0
     for u, v in _stripes(layout, cam):
         i, j = tf.forward(u, v)
@@ -95,10 +95,12 @@ def _errors(layout: tuple, lam: LambdaField) -> tuple[float, float]:
 
 
 def _combined(layout: tuple, lam: LambdaField) -> float:
+    """Sphere aspect − 1 over its λ = 1 value plus line bend over its λ = 0 value (a scene
+    without spheres or without lines has 0 for that term)."""
     a, d = _errors(layout, lam)
     a1, _ = _errors(layout, LambdaField.constant(1.0))
     _, d0 = _errors(layout, LambdaField.constant(0.0))
-    return (a - 1.0) / (a1 - 1.0) + d / d0
+    return ((a - 1.0) / (a1 - 1.0) if a1 > 1.0 else 0.0) + (d / d0 if d0 > 0 else 0.0)
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +149,8 @@ def test_plan_beats_every_global_lambda(plans: list) -> None:
 @pytest.mark.xfail(strict=True, reason="issue 20's combined error <= 0.6 is not reached on "
                    "these layouts within the smoothness bound: objects left and right, lines "
                    "up and down need λ's second harmonic, and within the bound the best such "
-                   "field found by a search over 8 keys scores 0.52-0.60; the plan 0.58, 0.59 and 0.62")
+                   "field found by a search over 8 keys scores 0.52-0.60; the plan 0.58, "
+                   "0.59 and 0.62")
 def test_plan_combined_error_at_most_0_6_with_a_second_harmonic(plans: list) -> None:
     assert all(_combined(lay, res.static_field) <= 0.6
                for lay, res in zip(LAYOUTS, plans, strict=True))
@@ -493,3 +496,41 @@ def test_face_in_a_wide_scene_keeps_its_shape() -> None:
     f = res.static_field
     assert f is not None
     assert float(f(math.radians(phi))) <= float(f(math.radians(90))) - 0.2
+
+
+#: Scenes the planner was not tuned on: one sphere with lines (left, right), lines only,
+#: spheres only.
+HELD_OUT = [(125.0, ((-50.0, 0.0),), (1.2, 1.7), (1.3, 1.9)),
+            (135.0, ((47.0, -2.0),), (1.1, 1.6, 2.3), (1.4, 2.1)),
+            (130.0, (), (1.2, 1.6), (1.3, 1.8)),
+            (130.0, ((-48.0, 0.0), (50.0, 2.0)), (), ())]
+
+
+@pytest.fixture(scope="module")
+def held_out_plans() -> list:
+    out = []
+    for lay in HELD_OUT:
+        img = _scene(lay).render(W, H, lay[0], ss=2).image[:, :, ::-1]
+        out.append(plan_image(img, Correction(camera=CameraSpec(hfov=lay[0]))).static_field)
+    return out
+
+
+def test_held_out_scenes(held_out_plans: list) -> None:
+    """Held-out scenes: with lines and objects the plan beats every constant λ by at least
+    0.2 (measured: 0.66 and 0.62 against 0.93 and 0.89); with one kind it is within 0.05 of
+    the best constant λ (the issue's bound for such scenes)."""
+    for lay, f in zip(HELD_OUT, held_out_plans, strict=True):
+        planned = _combined(lay, f)
+        best = min(_combined(lay, LambdaField.constant(v)) for v in np.linspace(0, 1, 11))
+        if lay[1] and (lay[2] or lay[3]):
+            assert planned <= best - 0.2, (lay, planned, best)
+        else:
+            assert planned <= best + 0.05, (lay, planned, best)
+
+
+@pytest.mark.xfail(strict=True, reason="issue 20's combined error <= 0.6 is not reached on the "
+                   "held-out scenes with one sphere and lines crossing the whole picture "
+                   "(0.66, 0.62): lowering λ towards the sphere bends every line's end there")
+def test_held_out_combined_error_at_most_0_6(held_out_plans: list) -> None:
+    assert all(_combined(lay, f) <= 0.6 for lay, f in zip(HELD_OUT, held_out_plans, strict=True)
+               if lay[1] and (lay[2] or lay[3]))
