@@ -74,6 +74,8 @@ def request(server: StudioServer, method: str, path: str, *, token: bool | str =
         h["X-Studio-Token"] = server.token
     elif token:
         h["X-Studio-Token"] = token
+    if method != "GET" and "Origin" not in h:  # as the page's own fetch sends it
+        h["Origin"] = f"http://127.0.0.1:{server.port}"
     conn.putrequest(method, path, skip_host=True, skip_accept_encoding=True)
     conn.putheader("Host", host if host is not None else f"127.0.0.1:{server.port}")
     for k, v in h.items():
@@ -157,6 +159,7 @@ def test_bodies_are_size_limited_and_checked(studio) -> None:
     conn.putrequest("POST", "/api/curves", skip_host=True)
     conn.putheader("Host", f"127.0.0.1:{server.port}")
     conn.putheader("X-Studio-Token", server.token)
+    conn.putheader("Origin", f"http://127.0.0.1:{server.port}")
     conn.endheaders()
     assert conn.getresponse().status == 411  # no Content-Length
     assert len(refusals(log)) == 4

@@ -16,7 +16,7 @@ __all__ = ["register", "run"]
 #: Flags the page sets itself, left out of the equivalent command it shows.
 _PAGE_DESTS = frozenset({"lam", "lambda_at", "mu", "keyframes", "framing", "interp"})
 #: The studio's own flags.
-_OWN_DESTS = frozenset({"input", "save", "port", "bind", "plan", "func", "command",
+_OWN_DESTS = frozenset({"input", "save", "overwrite", "port", "bind", "plan", "func", "command",
                         "help", "_actions"})
 
 
@@ -33,7 +33,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     add_color_args(p)
     p.add_argument("--save", metavar="FILE",
                    help="where the page saves the keys (a keyframe TOML file; its directory "
-                        "must exist); the only file the studio writes")
+                        "must exist); the only file the studio writes; an existing file "
+                        "needs --overwrite")
+    p.add_argument("--overwrite", action="store_true",
+                   help="let the first save replace an existing --save file")
     p.add_argument("--port", type=int, default=8765,
                    help="port to listen on (default 8765; 0: any free port)")
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
@@ -66,8 +69,10 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.port <= 65535:
         raise InvalidArgumentError(f"--port {args.port} is not a port number (0 to 65535)")
+    if args.overwrite and args.save is None:
+        raise InvalidArgumentError("--overwrite is for --save: give --save FILE.toml too")
     session = open_studio(args.input, settings_from_args(args), save=args.save,
-                          flags=_flags(args))
+                          overwrite=args.overwrite, flags=_flags(args))
     try:
         server = make_server(session, args.bind, args.port, plan=args.plan)
     except BaseException:

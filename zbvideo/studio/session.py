@@ -20,9 +20,12 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shlex
+import stat
 import tempfile
 import threading
+import unicodedata
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -38,7 +41,8 @@ from zbvideo.geometry.transform import Framing
 from zbvideo.keyframes import Keyframes, LambdaTrack
 from zbvideo.warp import Interp
 
-__all__ = ["Key", "StudioSession", "View", "keyframes_toml", "open_studio"]
+__all__ = ["Key", "StudioSession", "View", "check_save", "json_number", "keyframes_toml",
+           "open_studio", "parse_number"]
 
 #: Points of the λ(φ) ring and of the λ(t) curve.
 RING_SAMPLES = 360
@@ -47,6 +51,75 @@ CURVE_SAMPLES = 400
 #: Most keys and directions a page may send.
 MAX_KEYS = 200
 MAX_DIRECTIONS = 32
+
+#: Largest time a request may name, seconds (about 115 days).
+MAX_TIME = 10_000_000
+
+#: A decimal number as the page writes one (at most 30 digits, a 3-digit exponent).
+_DECIMAL = re.compile(r"[+-]?(?=\.?\d)\d{0,30}(?:\.\d{0,30})?(?:[eE][+-]?\d{1,3})?")
+#: A ratio of whole numbers (``1001/30000``).
+_RATIO = re.compile(r"(\d{1,18})/(\d{1,18})")
+
+
+def parse_number(text: str, name: str, lo: float, hi: float, exact: bool = False
+                 ) -> float | Fraction:
+    """A number from request text, its size bounded before any exact arithmetic.
+
+    Parameters
+    ----------
+    text : str
+        ``2.5``, ``-1e-3`` (at most 30 digits each side of the point and a 3-digit
+        exponent) or, with ``exact``, a ratio ``1001/30000``.
+    name : str
+        The parameter's name (for the message).
+    lo, hi : float
+        The allowed range.
+    exact : bool
+        Return a :class:`~fractions.Fraction` (made only once the value is known to be
+        in range) instead of a float.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Not such a number, not finite, or out of range (one line naming it).
+    """
+    shown = text if len(text) <= 40 else text[:37] + "..."
+    m = _RATIO.fullmatch(text) if exact else None
+    if m is not None:
+        num, den = int(m.group(1)), int(m.group(2))
+        if den == 0:
+            raise InvalidArgumentError(f"{name} {shown!r} divides by zero")
+        value: float | Fraction = Fraction(num, den)
+    elif _DECIMAL.fullmatch(text):
+        v = float(text)
+        if not math.isfinite(v):
+            raise InvalidArgumentError(f"{name} {shown!r} is outside [{lo:g}, {hi:g}]")
+        value = v
+    else:
+        raise InvalidArgumentError(f"{name} {shown!r} is not a number")
+    if not lo <= value <= hi:
+        raise InvalidArgumentError(f"{name} {shown!r} is outside [{lo:g}, {hi:g}]")
+    if exact and not isinstance(value, Fraction):
+        value = Fraction(text)  # in range, at most 63 digits: cheap
+    return value
+
+
+def json_number(value: Any, name: str, lo: float, hi: float) -> float:
+    """A number from a JSON body (int or float, not bool), checked before conversion.
+
+    Raises
+    ------
+    InvalidArgumentError
+        Not a number, not finite, or out of range (e.g. a 400-digit integer).
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InvalidArgumentError(f"{name} must be a number")
+    if isinstance(value, int) and not -(10**15) <= value <= 10**15:
+        raise InvalidArgumentError(f"{name} is outside [{lo:g}, {hi:g}]")
+    v = float(value)
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise InvalidArgumentError(f"{name} {v!r} is outside [{lo:g}, {hi:g}]")
+    return v
 
 
 @dataclass(frozen=True)
@@ -221,6 +294,8 @@ class StudioSession:
         Their smoothing.
     save : path, optional
         Where the page's keys are saved (the only file the studio writes).
+    overwrite : bool
+        The first save may replace a file found at ``save`` (``--overwrite``).
     flags : sequence of str
         The command-line flags the settings came from (for the equivalent command).
     frames_cached, warpers_cached : int
@@ -234,8 +309,9 @@ class StudioSession:
 
     def __init__(self, src: str | Path, settings: Mapping[str, Any], *,
                  keys: Sequence[Key] = (), smoothing: float = 0.0,
-                 save: str | Path | None = None, flags: Sequence[str] = (),
-                 frames_cached: int = 4, warpers_cached: int = 6) -> None:
+                 save: str | Path | None = None, overwrite: bool = False,
+                 flags: Sequence[str] = (), frames_cached: int = 4,
+                 warpers_cached: int = 6) -> None:
         from zbvideo.io.decode import open_video
         from zbvideo.io.output import check_input
         from zbvideo.io.probe import is_still_image
@@ -256,11 +332,10 @@ class StudioSession:
         self._frames = _Lru(frames_cached)
         self._warpers = _Lru(warpers_cached)
         self._pictures = _Lru(2)  # the last pictures, for the PNG after a quick JPEG
+        self.overwrite = overwrite
+        self._saved = False  # the studio wrote --save (later saves replace its own file)
         # The PNG goes through preview's own writer; in memory (tmpfs) where there is one.
-        shm = Path("/dev/shm")
-        self._tmp = tempfile.TemporaryDirectory(
-            prefix="zbvideo-studio-", dir=shm if shm.is_dir() and os.access(shm, os.W_OK)
-            else None)
+        self._tmp = _private_tmpdir()
         try:
             self.duration = self._duration()
             self.keys = tuple(keys)
@@ -382,10 +457,28 @@ class StudioSession:
                 hit = self._picture(view)
                 self._pictures.put(view, hit)
             rgb, summary = hit
-            out = Path(self._tmp.name) / ("frame.png" if fmt == "png" else "frame.jpg")
+            out = self._tmpdir() / ("frame.png" if fmt == "png" else "frame.jpg")
             write_picture(out, rgb, overwrite=True, quality=90)
             data = out.read_bytes()
         return data, summary
+
+    def _tmpdir(self) -> Path:
+        """The private temporary directory, made anew when it vanished (a tmp cleaner) or
+        is no longer this process's own directory (under the lock)."""
+        d = Path(self._tmp.name)
+        try:
+            st = os.lstat(d)
+            ok = stat.S_ISDIR(st.st_mode) and st.st_uid == os.geteuid() and \
+                stat.S_IMODE(st.st_mode) & 0o077 == 0
+        except OSError:
+            ok = False
+        if not ok:
+            old, self._tmp = self._tmp, _private_tmpdir()
+            if d.is_dir() and not d.is_symlink():  # another's, or changed: left alone
+                old._finalizer.detach()  # type: ignore[attr-defined]
+            else:
+                old.cleanup()
+        return Path(self._tmp.name)
 
     def _picture(self, view: View) -> tuple[Any, dict[str, Any]]:
         """The RGB picture of a view (uint8, (H, W, 3)) and its preview summary."""
@@ -492,8 +585,12 @@ class StudioSession:
         keyframes_of(keys, smoothing)
         text = keyframes_toml(keys, smoothing)
         Keyframes.parse(text, str(self.save)).track(self.source.rate)  # what is read back
-        with self.lock, atomic_output(self.save) as tmp:
-            tmp.write_text(text, encoding="utf-8")
+        with self.lock:
+            # Checked again: a file that appeared since the start (or the node it became).
+            check_save(self.save, self.src, overwrite=self.overwrite or self._saved)
+            with atomic_output(self.save, replace=self.overwrite or self._saved) as tmp:
+                tmp.write_text(text, encoding="utf-8")
+            self._saved = True
         return {"saved": str(self.save), "keys": len(keys)}
 
     def close(self) -> None:
@@ -513,20 +610,56 @@ class StudioSession:
         self._tmp.cleanup()
 
 
-def check_save(save: str | Path, src: Path) -> Path:
+def _private_tmpdir() -> tempfile.TemporaryDirectory[str]:
+    """A new private (0700) temporary directory, on tmpfs (``/dev/shm``) where there is one."""
+    shm = Path("/dev/shm")
+    return tempfile.TemporaryDirectory(
+        prefix="zbvideo-studio-", dir=shm if shm.is_dir() and os.access(shm, os.W_OK)
+        else None, ignore_cleanup_errors=True)
+
+
+def check_save(save: str | Path, src: Path, overwrite: bool = False) -> Path:
     """Refuse a ``--save`` path that cannot be written (before the server starts).
+
+    Parameters
+    ----------
+    save : path
+        The ``--save`` path.
+    src : Path
+        The input (never written).
+    overwrite : bool
+        Allow replacing an existing regular file (``--overwrite``).
 
     Raises
     ------
     InvalidArgumentError
-        The path names the input or a directory, or its directory does not exist.
+        The name holds control characters or cannot be written as UTF-8, the path
+        names the input, a directory or anything but a regular file, it exists without
+        ``overwrite``, or its directory does not exist.
     """
+    name = os.fspath(save)
+    bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs", "Zl", "Zp")),
+               None)
+    if bad is not None:
+        what = "bytes that are not UTF-8" if unicodedata.category(bad) == "Cs" else \
+            f"the control character {bad!r}"
+        raise InvalidArgumentError(f"--save {ascii(name)[1:-1][:80]}: the name holds {what}; "
+                                   "give a plain file name such as keys.toml")
     p = Path(save)
-    if p.exists() and p.resolve() == src.resolve():
+    if os.path.lexists(p) and p.exists() and p.resolve() == src.resolve():
         raise InvalidArgumentError("--save names the input: give another file", filename=p)
     if p.is_dir():
         raise InvalidArgumentError("--save names a directory: give a file name such as "
                                    "keys.toml", filename=p)
+    if os.path.lexists(p):
+        if p.is_symlink() or not p.is_file():
+            kind = "a symbolic link" if p.is_symlink() else "not a regular file (a device, " \
+                "FIFO or socket)"
+            raise InvalidArgumentError(f"--save names {kind}: give a regular file such as "
+                                       "keys.toml", filename=p)
+        if not overwrite:
+            raise InvalidArgumentError("--save: the file already exists; pass --overwrite to "
+                                       "replace it (or give another name)", filename=p)
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
         raise InvalidArgumentError(f"--save: the directory {parent} does not exist: create it "
@@ -547,7 +680,8 @@ def _view_lambda(view: View) -> dict[str, Any]:
 
 
 def open_studio(src: str | Path, settings: Mapping[str, Any], *,
-                save: str | Path | None = None, flags: Sequence[str] = ()) -> StudioSession:
+                save: str | Path | None = None, overwrite: bool = False,
+                flags: Sequence[str] = ()) -> StudioSession:
     """Check everything the studio needs and open the clip (all before any serving).
 
     Parameters
@@ -559,6 +693,8 @@ def open_studio(src: str | Path, settings: Mapping[str, Any], *,
         ``keyframes`` file among them gives the starting keys.
     save : path, optional
         The ``--save`` path.
+    overwrite : bool
+        ``--overwrite``: the save may replace an existing file there.
     flags : sequence of str
         The command-line flags of the settings (for the equivalent command).
 
@@ -571,9 +707,9 @@ def open_studio(src: str | Path, settings: Mapping[str, Any], *,
 
     src_p = check_input(src)
     if save is not None:
-        check_save(save, src_p)
+        check_save(save, src_p, overwrite)
     kf = Keyframes.load(settings["keyframes"]) if settings.get("keyframes") else None
-    session = StudioSession(src_p, settings, save=save, flags=flags)
+    session = StudioSession(src_p, settings, save=save, overwrite=overwrite, flags=flags)
     if kf is not None:
         try:
             kf.track(session.source.rate)
@@ -605,22 +741,13 @@ def parse_view(q: Mapping[str, str], keys_json: Any | None = None) -> View:
     def num(name: str, lo: float, hi: float) -> float | None:
         if name not in q:
             return None
-        try:
-            v = float(q[name])
-        except ValueError:
-            raise InvalidArgumentError(f"{name} {q[name]!r} is not a number") from None
-        if not (math.isfinite(v) and lo <= v <= hi):
-            raise InvalidArgumentError(f"{name} {q[name]!r} is outside [{lo:g}, {hi:g}]")
-        return v
+        return float(parse_number(q[name], name, lo, hi))
 
     at = Fraction(0)
     if "t" in q:
-        try:
-            at = Fraction(q["t"])
-        except (ValueError, ZeroDivisionError):
-            raise InvalidArgumentError(f"t {q['t']!r} is not a number of seconds") from None
-        if at < 0 or at.denominator > 10**9:
-            raise InvalidArgumentError(f"t {q['t']!r} is not a time in the clip")
+        at = Fraction(parse_number(q["t"], "t", 0, MAX_TIME, exact=True))
+        if at.denominator > 10**9:
+            raise InvalidArgumentError(f"t {q['t'][:40]!r} is not a time in the clip")
     dirs: tuple[tuple[float, float], ...] = ()
     if q.get("lambda_at"):
         fld = LambdaField.parse(q["lambda_at"])
@@ -660,14 +787,26 @@ def parse_keys(items: Any) -> tuple[Key, ...]:
         if not isinstance(it, dict) or set(it) - {"time", "lambda", "directions"}:
             raise InvalidArgumentError(f"key #{i + 1} must be an object with time, lambda "
                                        "and directions only")
+        what = (f"key #{i + 1}: time and lambda must be numbers, directions a list of "
+                "[degrees, λ]")
         try:
-            t = float(it["time"])
-            lam = float(it["lambda"])
-            dirs = tuple(sorted((float(d) % 360.0, float(v))
-                                for d, v in it.get("directions") or []))
-        except (KeyError, TypeError, ValueError):
-            raise InvalidArgumentError(f"key #{i + 1}: time and lambda must be numbers, "
-                                       "directions a list of [degrees, λ]") from None
+            t = json_number(it["time"], f"key #{i + 1}: time", 0.0, MAX_TIME)
+            lam = json_number(it["lambda"], f"key #{i + 1}: lambda", 0.0, 1.0)
+            given = it.get("directions") or []
+            if not isinstance(given, list) or len(given) > MAX_DIRECTIONS:
+                raise InvalidArgumentError(f"key #{i + 1}: directions must be a list of at "
+                                           f"most {MAX_DIRECTIONS} [degrees, λ] pairs")
+            pairs = []
+            for pair in given:
+                if not isinstance(pair, list) or len(pair) != 2:
+                    raise InvalidArgumentError(what)
+                pairs.append((json_number(pair[0], f"key #{i + 1}: a direction", -720.0,
+                                          720.0) % 360.0,
+                              json_number(pair[1], f"key #{i + 1}: a direction's λ", 0.0,
+                                          1.0)))
+            dirs = tuple(sorted(pairs))
+        except KeyError:
+            raise InvalidArgumentError(what) from None
         if len(dirs) > MAX_DIRECTIONS:
             raise InvalidArgumentError(f"key #{i + 1}: more than {MAX_DIRECTIONS} directions")
         vals = [t, lam, *(x for p in dirs for x in p)]

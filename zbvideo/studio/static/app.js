@@ -17,9 +17,14 @@ function status(text, error) {
   s.className = error ? "error" : "";
 }
 
+// The token, from the page the server sent: a POST carries it in a header (the cookie
+// alone, which any page on this machine's address would send too, never writes).
+const TOKEN = (document.querySelector('meta[name="zbvideo-token"]') || {}).content || "";
+
 async function api(path, body) {
   const opt = body === undefined ? {} : {
-    method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) };
+    method: "POST", body: JSON.stringify(body),
+    headers: { "Content-Type": "application/json", "X-Studio-Token": TOKEN } };
   const r = await fetch(path, opt);
   const data = await r.json();
   if (!r.ok) throw new Error(data.error || r.statusText);
