@@ -164,3 +164,53 @@ def test_two_keys_and_a_direction_saved(page, clip: Path, run_cli) -> None:
     r = run_cli("correct", clip, "--null", "--quiet", "--hfov", HFOV, "--keyframes", save)
     assert r.returncode == 0, r.stderr
     assert "refused" not in log.getvalue()
+
+
+def test_a_page_on_another_local_port_cannot_save(page, tmp_path: Path) -> None:
+    """The cookie reaches any page on 127.0.0.1 (cookies ignore ports): a second local
+    server's page posts to /api/save as a cross-site attack would (``no-cors``, with
+    credentials, and as a plain form); nothing is written and each try is a 403."""
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    driver, server, save, log = page
+    target = f"http://127.0.0.1:{server.port}/api/save"
+    evil = (
+        "<!doctype html><html><body><form id=f method=POST enctype=text/plain "
+        f"action='{target}' target=sink><input name='{{\"keys\":[{{\"time\":0,\"lambda\":0.5,"
+        "\"x\":\"' value='\"}]}'></form><iframe name=sink></iframe><script>"
+        f"fetch('{target}', {{method: 'POST', mode: 'no-cors', credentials: 'include',"
+        " headers: {'Content-Type': 'text/plain'},"
+        " body: JSON.stringify({keys: [{time: 0, lambda: 0.5}]})})"
+        ".then(() => { document.title = 'sent'; document.getElementById('f').submit(); },"
+        " (e) => { document.title = 'failed ' + e; });"
+        "</script></body></html>").encode()
+
+    class Evil(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(evil)))
+            self.end_headers()
+            self.wfile.write(evil)
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    other = ThreadingHTTPServer(("127.0.0.1", 0), Evil)
+    th = threading.Thread(target=other.serve_forever, daemon=True)
+    th.start()
+    try:
+        cookies = {c["name"]: c["value"] for c in driver.get_cookies()}
+        assert cookies.get(f"zbvideo_studio_{server.port}") == server.token  # the page's
+        driver.get(f"http://127.0.0.1:{other.server_address[1]}/")
+        WebDriverWait(driver, 30).until(lambda d: d.title == "sent")
+        WebDriverWait(driver, 30).until(lambda d: len(
+            [ln for ln in log.getvalue().splitlines() if "/api/save" in ln]) >= 2)
+    finally:
+        other.shutdown()
+        other.server_close()
+    lines = [ln for ln in log.getvalue().splitlines() if "/api/save" in ln]
+    assert len(lines) == 2 and all(" refused 403 POST " in ln for ln in lines), lines
+    assert all(f"http://127.0.0.1:{other.server_address[1]}" in ln for ln in lines), lines
+    assert not save.exists()
