@@ -205,11 +205,12 @@ def test_a_page_on_another_local_port_cannot_save(page, tmp_path: Path) -> None:
         assert cookies.get(f"zbvideo_studio_{server.port}") == server.token  # the page's
         driver.get(f"http://127.0.0.1:{other.server_address[1]}/")
         WebDriverWait(driver, 30).until(lambda d: d.title == "sent")
-        WebDriverWait(driver, 30).until(lambda d: len(
+        WebDriverWait(driver, 30).until(lambda d: save.exists() or len(
             [ln for ln in log.getvalue().splitlines() if "/api/save" in ln]) >= 2)
     finally:
         other.shutdown()
         other.server_close()
+    assert not save.exists(), "a page of another origin wrote the keyframe file"
     lines = [ln for ln in log.getvalue().splitlines() if "/api/save" in ln]
     assert len(lines) == 2 and all(" refused 403 POST " in ln for ln in lines), lines
     assert all(f"http://127.0.0.1:{other.server_address[1]}" in ln for ln in lines), lines
