@@ -26,8 +26,9 @@ from zbvideo.studio import make_server, open_studio
 from zbvideo.studio.session import Key
 
 
-def main(out: str) -> int:
-    """Write the screenshot to ``out``; returns the exit status."""
+def main(out: str, width: int = 1280, height: int = 800, heat: str = "") -> int:
+    """Write the screenshot of a ``width`` × ``height`` window to ``out``; returns the exit
+    status (1 when the page does not fit the window without scrolling)."""
     from PIL import Image
     from selenium.webdriver.common.by import By
     from selenium.webdriver.support.ui import WebDriverWait
@@ -40,12 +41,18 @@ def main(out: str) -> int:
         server = make_server(session, "127.0.0.1", 0, log=io.StringIO())
         th = threading.Thread(target=server.serve_forever, daemon=True)
         th.start()
-        driver = chrome(Path(tmp) / "chrome", 1280, 860)
+        driver = chrome(Path(tmp) / "chrome", width, height)
         try:
             driver.get(server.url)
             WebDriverWait(driver, 60).until(
                 lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready"))
+            driver.set_window_size(width, height)
+            inner = driver.execute_script("return [innerWidth, innerHeight]")
+            driver.set_window_size(2 * width - inner[0], 2 * height - inner[1])
             driver.find_element(By.ID, "gridLines").click()
+            if heat:
+                driver.execute_script("const h = document.getElementById('heat'); "
+                                      f"h.value = '{heat}'; h.dispatchEvent(new Event('change'));")
 
             def settled(d: object) -> bool:
                 return bool(d.execute_script(
@@ -54,6 +61,9 @@ def main(out: str) -> int:
                     "&& i.dataset.loaded === i.src; }) && S.curve !== null;"))
 
             WebDriverWait(driver, 60).until(settled)
+            fits = driver.execute_script(
+                "const e = document.documentElement; return [e.scrollWidth, e.scrollHeight, "
+                "innerWidth, innerHeight];")
             png = driver.get_screenshot_as_png()
         finally:
             driver.quit()
@@ -62,9 +72,13 @@ def main(out: str) -> int:
             session.close()
     img = Image.open(io.BytesIO(png)).convert("RGB")
     img.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(out, optimize=True)
-    print(f"{out}: {img.width}x{img.height}, {Path(out).stat().st_size // 1024} KB")
-    return 0
+    print(f"{out}: {img.width}x{img.height}, {Path(out).stat().st_size // 1024} KB; page "
+          f"{fits[0]}x{fits[1]} in a {fits[2]}x{fits[3]} window")
+    return 0 if fits[0] <= fits[2] and fits[1] <= fits[3] else 1
 
 
 if __name__ == "__main__":
-    raise SystemExit(main(sys.argv[1] if len(sys.argv) > 1 else "docs/studio.png"))
+    a = sys.argv[1:]
+    raise SystemExit(main(a[0] if a else "docs/studio.png",
+                          *(int(x) for x in (a[1].split("x") if len(a) > 1 else (1280, 800))),
+                          heat=a[2] if len(a) > 2 else ""))

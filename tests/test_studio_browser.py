@@ -141,7 +141,7 @@ def test_two_keys_and_a_direction_saved(page, clip: Path, run_cli) -> None:
     lam2 = float(driver.find_element(By.ID, "lambda").get_attribute("value"))
     # A direction: double-click on the dial, straight up (90°) from the centre at λ = 0.5.
     dial = driver.find_element(By.ID, "dial")
-    r0, r1 = 22, 108
+    r0, r1 = driver.execute_script("return [DIAL.r0, DIAL.r1]")
     ActionChains(driver).move_to_element_with_offset(dial, 0, -(r0 + (r1 - r0) * 0.5)) \
         .double_click().perform()
     dirs = driver.execute_script("return S.dirs")

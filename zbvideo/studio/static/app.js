@@ -61,9 +61,23 @@ function lambdaParams() {    // the λ of the view: keys, μ, directions or one 
   return p;
 }
 
+// The pictures take the room the other rows leave, so the page fits the window.
+function layoutPictures() {
+  const w0 = S.info.width, h0 = S.info.height, stage = $("stage");
+  const n = S.layout === "beside" ? 2 : 1;
+  const maxW = (stage.clientWidth - (n - 1) * 6) / n;
+  // Everything but the pictures: the header, the rows under them, margins and captions.
+  const rest = ["header", "scrub", "timelineBox", "lower"]
+    .reduce((h, id) => h + (id === "header" ? document.querySelector("header") : $(id)).offsetHeight, 0);
+  const maxH = Math.max(120, window.innerHeight - rest - 52);
+  const w = Math.max(64, Math.floor(Math.min(maxW, maxH * w0 / h0)));
+  for (const id of ["origBox", "corrBox"]) $(id).style.width = `${w}px`;
+  return w;
+}
+
 function displaySize() {     // the corrected picture at the page's size (its aspect kept)
   const w0 = S.info.width, h0 = S.info.height;
-  const box = $("corrBox").clientWidth || 640;
+  const box = layoutPictures() || 640;
   const w = Math.max(16, Math.min(w0, Math.round(box * (window.devicePixelRatio || 1))));
   return `${w}x${Math.max(16, Math.round(w * h0 / w0))}`;
 }
@@ -133,7 +147,7 @@ async function updateCurves() {
 }
 
 // -- the λ dial -----------------------------------------------------------------------------
-const DIAL = { r0: 22, r1: 108 };
+const DIAL = { r0: 22, r1: 96 };
 function dialXY(deg, lam) {
   const c = $("dial").width / 2, r = DIAL.r0 + lam * (DIAL.r1 - DIAL.r0), a = deg * Math.PI / 180;
   return [c + r * Math.cos(a), c - r * Math.sin(a)];
@@ -153,13 +167,23 @@ function setDirs(d) {
 function drawDial() {
   const cv = $("dial"), g = cv.getContext("2d"), c = cv.width / 2;
   g.clearRect(0, 0, cv.width, cv.height);
-  g.strokeStyle = "#555";
-  for (const l of [0, 0.5, 1]) {
+  g.lineWidth = 1;
+  for (const l of [0, 0.25, 0.5, 0.75, 1]) {   // λ circles
+    g.strokeStyle = l === 0 || l === 1 ? "#777" : "#4a4a4a";
     g.beginPath(); g.arc(c, c, DIAL.r0 + l * (DIAL.r1 - DIAL.r0), 0, 2 * Math.PI); g.stroke();
   }
-  g.fillStyle = "#888"; g.font = "10px sans-serif";
-  g.fillText("0°", cv.width - 16, c - 3); g.fillText("90°", c + 3, 10);
-  g.fillText("λ=1", c + 2, c - DIAL.r1 + 12);
+  g.font = "12px sans-serif"; g.textAlign = "center"; g.textBaseline = "middle";
+  for (let a = 0; a < 360; a += 45) {          // directions, every 45°
+    const [x0, y0] = dialXY(a, 0), [x1, y1] = dialXY(a, 1);
+    g.strokeStyle = "#444"; g.beginPath(); g.moveTo(x0, y0); g.lineTo(x1, y1); g.stroke();
+    const r = DIAL.r1 + 13, t = a * Math.PI / 180;
+    g.fillStyle = a % 90 ? "#aaa" : "#ddd";
+    g.fillText(`${a}°`, c + r * Math.cos(t), c - r * Math.sin(t));
+  }
+  g.fillStyle = "#ccc"; g.textAlign = "left";  // λ scale, along 67.5° (between labels)
+  for (const l of [0, 0.5, 1]) {
+    const [x, y] = dialXY(67.5, l); g.fillText(l === 0 ? "λ 0" : String(l), x + 2, y);
+  }
   if (S.ring) {             // λ(φ) as the library interpolates it
     g.strokeStyle = "#6cf"; g.lineWidth = 2; g.beginPath();
     S.ring.forEach((l, i) => {
@@ -170,8 +194,10 @@ function drawDial() {
   }
   for (const [d, l] of editedDirs()) {
     const [x, y] = dialXY(d, l);
-    g.fillStyle = "#fc6"; g.beginPath(); g.arc(x, y, 6, 0, 2 * Math.PI); g.fill();
+    g.fillStyle = "#fc6"; g.strokeStyle = "#000"; g.beginPath(); g.arc(x, y, 6, 0, 2 * Math.PI);
+    g.fill(); g.stroke();
   }
+  g.textAlign = "start"; g.textBaseline = "alphabetic";
 }
 
 function dialEvents() {
@@ -205,50 +231,93 @@ function dialEvents() {
 }
 
 // -- the timeline ---------------------------------------------------------------------------
+const TL = { left: 34, right: 10, top: 18, bottom: 20 };   // room for the axes' labels
 function tlEnd() {
   const d = S.info.duration || 0;
   return Math.max(d, ...S.keys.map((k) => k.time), 1e-3);
 }
 function tlXY(t, l) {
-  const cv = $("timeline"), pad = 10;
-  return [pad + (t / tlEnd()) * (cv.width - 2 * pad), cv.height - pad - l * (cv.height - 2 * pad)];
+  const cv = $("timeline");
+  return [TL.left + (t / tlEnd()) * (cv.width - TL.left - TL.right),
+    cv.height - TL.bottom - l * (cv.height - TL.top - TL.bottom)];
 }
 function tlAt(x, y) {
-  const cv = $("timeline"), pad = 10;
-  const t = Math.min(tlEnd(), Math.max(0, (x - pad) / (cv.width - 2 * pad) * tlEnd()));
-  const l = Math.min(1, Math.max(0, (cv.height - pad - y) / (cv.height - 2 * pad)));
+  const cv = $("timeline");
+  const t = Math.min(tlEnd(), Math.max(0, (x - TL.left) / (cv.width - TL.left - TL.right) * tlEnd()));
+  const l = Math.min(1, Math.max(0, (cv.height - TL.bottom - y) / (cv.height - TL.top - TL.bottom)));
   return [t, Math.round(l * 100) / 100];
 }
+// Curves told apart by colour and by dash pattern (and named in the legend).
 const COLORS = ["#6cf", "#fc6", "#9e6", "#f8a", "#c9f", "#fa6", "#6fc", "#ccc"];
+const DASHES = [[], [7, 4], [2, 3], [10, 3, 2, 3]];
+function niceStep(span, n) {   // a 1-2-5 step giving about n ticks over span
+  const raw = span / n, p = 10 ** Math.floor(Math.log10(raw)), m = raw / p;
+  return p * (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10);
+}
 
 function drawTimeline() {
   const cv = $("timeline"), g = cv.getContext("2d");
   cv.width = cv.clientWidth || 600;
   g.clearRect(0, 0, cv.width, cv.height);
-  g.strokeStyle = "#444";
-  for (const l of [0, 0.5, 1]) {
-    const [, y] = tlXY(0, l); g.beginPath(); g.moveTo(0, y); g.lineTo(cv.width, y); g.stroke();
+  g.font = "12px sans-serif"; g.lineWidth = 1;
+  // λ axis
+  g.textAlign = "right"; g.textBaseline = "middle";
+  for (const l of [0, 0.25, 0.5, 0.75, 1]) {
+    const [x0, y] = tlXY(0, l);
+    g.strokeStyle = l % 0.5 ? "#333" : "#4a4a4a";
+    g.beginPath(); g.moveTo(x0, y); g.lineTo(cv.width - TL.right, y); g.stroke();
+    if (l % 0.5 === 0) { g.fillStyle = "#ccc"; g.fillText(String(l), x0 - 4, y); }
   }
+  g.textAlign = "left"; g.fillStyle = "#ccc"; g.fillText("λ", 6, 8);
+  // time axis, in seconds
+  const end = tlEnd(), step = niceStep(end, Math.max(2, Math.floor(cv.width / 90)));
+  g.textAlign = "center"; g.textBaseline = "top";
+  for (let t = 0; t <= end + 1e-9; t += step) {
+    const [x, y] = tlXY(t, 0);
+    g.strokeStyle = "#666"; g.beginPath(); g.moveTo(x, y); g.lineTo(x, y + 4); g.stroke();
+    g.fillStyle = "#ccc";
+    g.fillText(`${+t.toFixed(6)} s`, Math.min(x, cv.width - 20), y + 5);
+  }
+  const legend = [];
   if (S.curve && S.keys.length) {        // λ(t) as the pipeline interpolates it
     const c = S.curve, n = Math.max(1, c.values[0].length);
+    g.lineWidth = 1.5;
     for (let j = 0; j < n; j++) {
-      g.strokeStyle = COLORS[j % COLORS.length]; g.beginPath();
+      g.strokeStyle = COLORS[j % COLORS.length]; g.setLineDash(DASHES[j % DASHES.length]);
+      g.beginPath();
       c.times.forEach((t, i) => {
         const [x, y] = tlXY(t, c.values[i][j]); if (i) g.lineTo(x, y); else g.moveTo(x, y);
       });
       g.stroke();
+      legend.push([c.directions.length ? `λ(t) at ${c.directions[j]}°` : "λ(t)", j]);
     }
-    g.fillStyle = "#aaa"; g.font = "10px sans-serif";
-    g.fillText(c.directions.length ? "λ(t) at " + c.directions.map((d) => d + "°").join(", ")
-      : "λ(t)", 14, 12);
+    g.setLineDash([]); g.lineWidth = 1;
+  }
+  // legend, top right: each curve, then the keys and the frame shown
+  g.textAlign = "left"; g.textBaseline = "middle";
+  let lx = cv.width - TL.right;
+  const items = legend.map(([t, j]) => ["line", t, j]).concat([["key", "key"], ["now", "frame"]]);
+  for (const it of items.reverse()) {
+    const w = g.measureText(it[1]).width + 26, y = 9;
+    lx -= w + 10;
+    if (it[0] === "line") {
+      g.strokeStyle = COLORS[it[2] % COLORS.length]; g.setLineDash(DASHES[it[2] % DASHES.length]);
+      g.lineWidth = 1.5; g.beginPath(); g.moveTo(lx, y); g.lineTo(lx + 20, y); g.stroke();
+      g.setLineDash([]); g.lineWidth = 1;
+    } else if (it[0] === "key") {
+      g.fillStyle = "#fc6"; g.beginPath(); g.arc(lx + 10, y, 5, 0, 2 * Math.PI); g.fill();
+    } else {
+      g.strokeStyle = "#f55"; g.beginPath(); g.moveTo(lx + 10, 2); g.lineTo(lx + 10, 16); g.stroke();
+    }
+    g.fillStyle = "#ddd"; g.fillText(it[1], lx + 24, y);
   }
   const [px] = tlXY(seconds(S.frame), 0);
-  g.strokeStyle = "#f55"; g.beginPath(); g.moveTo(px, 0); g.lineTo(px, cv.height); g.stroke();
+  g.strokeStyle = "#f55"; g.beginPath(); g.moveTo(px, TL.top - 2); g.lineTo(px, cv.height - TL.bottom); g.stroke();
   S.keys.forEach((k, i) => {
     const [x, y] = tlXY(k.time, k.lambda);
-    g.fillStyle = i === S.selected ? "#fff" : "#fc6";
-    g.beginPath(); g.arc(x, y, 6, 0, 2 * Math.PI); g.fill();
-    if (k.directions.length) { g.strokeStyle = "#6cf"; g.stroke(); }
+    g.fillStyle = i === S.selected ? "#fff" : "#fc6"; g.strokeStyle = "#000";
+    g.beginPath(); g.arc(x, y, 6, 0, 2 * Math.PI); g.fill(); g.stroke();
+    if (k.directions.length) { g.strokeStyle = "#6cf"; g.lineWidth = 2; g.stroke(); g.lineWidth = 1; }
   });
 }
 
@@ -346,16 +415,22 @@ function drawPlan() {
   fitCanvas(cv, img);
   const g = cv.getContext("2d"), sx = cv.width / S.info.width, sy = cv.height / S.info.height;
   g.clearRect(0, 0, cv.width, cv.height);
-  g.strokeStyle = "#0f0"; g.fillStyle = "#0f0"; g.lineWidth = 2; g.font = "11px sans-serif";
+  // Thin lines with a dark edge: they mark what was found without hiding it.
+  g.font = "12px sans-serif";
   for (const it of planItems) {
     const p = it.points.map(([x, y]) => [x * sx, y * sy]);
     g.beginPath();
     if (it.kind === "box" && p.length >= 2) g.rect(p[0][0], p[0][1], p[1][0] - p[0][0], p[1][1] - p[0][1]);
     else if (it.kind === "point") p.forEach(([x, y]) => { g.moveTo(x + 3, y); g.arc(x, y, 3, 0, 2 * Math.PI); });
     else p.forEach(([x, y], i) => (i ? g.lineTo(x, y) : g.moveTo(x, y)));
-    g.stroke();
-    if (it.label) g.fillText(it.label, p[0][0] + 3, p[0][1] - 3);
+    g.strokeStyle = "rgba(0,0,0,.7)"; g.lineWidth = 2.5; g.stroke();
+    g.strokeStyle = "#3f3"; g.lineWidth = 1; g.stroke();
+    if (it.label) {
+      g.lineWidth = 3; g.strokeStyle = "rgba(0,0,0,.8)"; g.strokeText(it.label, p[0][0] + 3, p[0][1] - 4);
+      g.fillStyle = "#3f3"; g.fillText(it.label, p[0][0] + 3, p[0][1] - 4);
+    }
   }
+  g.lineWidth = 1;
 }
 
 // -- controls -------------------------------------------------------------------------------
@@ -420,7 +495,7 @@ function setupControls() {
     const t = $("command").textContent;
     if (navigator.clipboard) navigator.clipboard.writeText(t).then(() => status("copied"), () => {});
   });
-  window.addEventListener("resize", () => { drawTimeline(); refresh(); });
+  window.addEventListener("resize", () => { layoutPictures(); drawTimeline(); refresh(); });
 }
 
 async function main() {
