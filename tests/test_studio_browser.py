@@ -215,3 +215,28 @@ def test_a_page_on_another_local_port_cannot_save(page, tmp_path: Path) -> None:
     assert len(lines) == 2 and all(" refused 403 POST " in ln for ln in lines), lines
     assert all(f"http://127.0.0.1:{other.server_address[1]}" in ln for ln in lines), lines
     assert not save.exists()
+
+
+def test_the_page_fits_1280x800_with_legible_text(clip: Path, tmp_path: Path) -> None:
+    with running_studio(clip, HFOV, tmp_path / "keys.toml") as (server, _):
+        driver = chrome(tmp_path / "chrome", 1280, 800)
+        try:
+            inner = driver.execute_script("return [innerWidth, innerHeight]")
+            driver.set_window_size(2 * 1280 - inner[0], 2 * 800 - inner[1])
+            driver.get(server.url)
+            WebDriverWait(driver, 60).until(
+                lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+            shown(driver)
+            sw, sh, iw, ih = driver.execute_script(
+                "const e = document.documentElement; return [e.scrollWidth, e.scrollHeight, "
+                "innerWidth, innerHeight];")
+            assert (iw, ih) == (1280, 800)
+            assert sw <= iw and sh <= ih, (sw, sh)
+            small = driver.execute_script(
+                "return [...document.querySelectorAll('body *')].filter((e) => e.offsetParent "
+                "&& [...e.childNodes].some((n) => n.nodeType === 3 && n.textContent.trim()) "
+                "&& parseFloat(getComputedStyle(e).fontSize) < 12).map((e) => e.id || "
+                "e.tagName);")
+            assert small == []
+        finally:
+            driver.quit()
