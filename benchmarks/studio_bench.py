@@ -10,6 +10,10 @@ page's display size:
 * scrub: a new time every request at a fixed λ (a seek and decode each time,
   the grid from the cache), as while dragging the scrubber.
 
+The page's view is progressive: while a control moves it asks for a quick JPEG at
+half the display size (a quarter of the pixels), then, once the settings rest, the
+exact PNG at the display size. The budget is checked on the quick frame.
+
 Each change is timed as the page shows it: the new frame as a quick JPEG (what the
 page displays while a control moves), then the exact PNG of the same settings (from
 the picture the server kept), and, separately, a PNG for new settings with nothing
@@ -98,11 +102,14 @@ def main(argv: list[str] | None = None) -> int:
                   f"{os.getloadavg()[0]:.2f}")
             ok = True
             for size in args.sizes.split(","):
+                w, h = (int(x) for x in size.split("x"))
+                half = f"{max(16, round(w / 2))}x{max(16, round(h / 2))}"
                 base = {"size": size, "t": "1"}
                 _get(server.port, server.token, {**base, "lambda": "0.5"})  # warm up
                 res: dict[str, dict[str, list[float]]] = {}
                 for kind in ("λ change", "scrub"):
-                    r = res[kind] = {"jpeg": [], "png": [], "cpu": [], "fresh png": []}
+                    r = res[kind] = {"quick": [], "jpeg": [], "png": [], "cpu": [],
+                                     "fresh png": []}
                     for i in range(args.repeat):
                         if kind == "λ change":
                             lam = 0.2 + 0.6 * i / max(1, args.repeat - 1)
@@ -113,7 +120,10 @@ def main(argv: list[str] | None = None) -> int:
                             m = (n + 13) % args.frames
                             q = {"size": size, "lambda": "0.5", "t": f"{n}/24"}
                             q2 = {"size": size, "lambda": "0.5", "t": f"{m}/24"}
-                        # As the page: the quick JPEG while moving, then the exact PNG.
+                        # As the page: the quick half-size JPEG while moving, then the
+                        # exact PNG (and, for comparison, a full-size JPEG first).
+                        r["quick"].append(_get(server.port, server.token,
+                                               {**q, "size": half, "fmt": "jpeg"}))
                         r["jpeg"].append(_get(server.port, server.token, {**q, "fmt": "jpeg"},
                                               r["cpu"]))
                         r["png"].append(_get(server.port, server.token, q))
@@ -121,9 +131,10 @@ def main(argv: list[str] | None = None) -> int:
                         r["fresh png"].append(_get(server.port, server.token, q2))
                 budget = {"λ change": 0.150, "scrub": 0.250}
                 for kind, r in res.items():
-                    ok &= statistics.median(r["jpeg"]) <= budget[kind]
+                    ok &= statistics.median(r["quick"]) <= budget[kind]
                     label = f"{size:>10}" if kind == "λ change" else " " * 10
-                    print(f"{label}  {kind:<9} new frame (JPEG): {_stats(r['jpeg'])}   CPU "
+                    print(f"{label}  {kind:<9} quick ({half} JPEG): {_stats(r['quick'])}")
+                    print(f"{'':>10}  {'':<9} new frame (JPEG): {_stats(r['jpeg'])}   CPU "
                           f"median {statistics.median(r['cpu']) * 1000:6.1f} ms")
                     print(f"{'':>10}  {'':<9} then its PNG:      {_stats(r['png'])}")
                     print(f"{'':>10}  {'':<9} PNG from scratch:  {_stats(r['fresh png'])}")

@@ -240,3 +240,20 @@ def test_the_page_fits_1280x800_with_legible_text(clip: Path, tmp_path: Path) ->
             assert small == []
         finally:
             driver.quit()
+
+
+def test_the_view_is_progressive(page) -> None:
+    """A λ change shows a half-size JPEG first, then the exact PNG at the display size."""
+    driver, _, _, log = page
+    driver.execute_script("performance.clearResourceTimings()")
+    drag_slider(driver, "lambda", 0.6)
+    src = shown(driver)
+    exact = parse_qs(urlsplit(src).query)
+    names = driver.execute_script(
+        "return performance.getEntriesByType('resource').map((e) => e.name)"
+        ".filter((n) => n.includes('/api/frame') && !n.includes('original=1'))")
+    first = {k: v[0] for k, v in parse_qs(urlsplit(names[0]).query).items()}
+    w, h = (int(x) for x in exact["size"][0].split("x"))
+    assert first["fmt"] == "jpeg" and first["size"] == f"{round(w / 2)}x{round(h / 2)}"
+    assert "fmt" not in exact
+    assert "refused" not in log.getvalue()

@@ -82,9 +82,12 @@ function displaySize() {     // the corrected picture at the page's size (its as
   return `${w}x${Math.max(16, Math.round(w * h0 / w0))}`;
 }
 
-function frameUrl(original) {
+function frameUrl(original, scale) {
   const p = { t: frameTime(S.frame) };
-  if (!S.fullres) p.size = displaySize();
+  if (scale) {                 // a quick, smaller picture (the page scales it up)
+    const [w, h] = displaySize().split("x").map(Number);
+    p.size = `${Math.max(16, Math.round(w * scale))}x${Math.max(16, Math.round(h * scale))}`;
+  } else if (!S.fullres) p.size = displaySize();
   if (original) {
     p.original = "1";
   } else {
@@ -119,12 +122,14 @@ function loader(img) {
 }
 let loadCorrected, loadOriginal;
 
-// While a control moves, the picture comes as a JPEG (quicker to write); once the
-// settings rest, as the PNG that is byte for byte `zbvideo preview`'s.
+// Progressive: while a control moves, the picture comes first at half the display size
+// as a JPEG (a quarter of the pixels to correct, quicker to write; the page scales it
+// up); once the settings rest for 200 ms, as the PNG at the display size that is byte
+// for byte `zbvideo preview`'s.
 let curveTimer = null, settleTimer = null;
 function refresh() {
   const exact = frameUrl(false);
-  loadCorrected(exact + "&fmt=jpeg");
+  loadCorrected(frameUrl(false, 0.5) + "&fmt=jpeg");
   clearTimeout(settleTimer);
   settleTimer = setTimeout(() => loadCorrected(exact), 200);
   if (S.layout !== "corrected") loadOriginal(frameUrl(true) + "&fmt=jpeg");
