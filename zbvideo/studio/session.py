@@ -96,7 +96,9 @@ def parse_number(text: str, name: str, lo: float, hi: float, exact: bool = False
             raise InvalidArgumentError(f"{name} {shown!r} is outside [{lo:g}, {hi:g}]")
         value = v
     else:
-        raise InvalidArgumentError(f"{name} {shown!r} is not a number")
+        raise InvalidArgumentError(f"{name} {shown!r} is not a number (decimal, at most 30 "
+                                   "digits and a 3-digit exponent"
+                                   + (", or N/D)" if exact else ")"))
     if not lo <= value <= hi:
         raise InvalidArgumentError(f"{name} {shown!r} is outside [{lo:g}, {hi:g}]")
     if exact and not isinstance(value, Fraction):
