@@ -141,7 +141,7 @@ def test_two_keys_and_a_direction_saved(page, clip: Path, run_cli) -> None:
     lam2 = float(driver.find_element(By.ID, "lambda").get_attribute("value"))
     # A direction: double-click on the dial, straight up (90°) from the centre at λ = 0.5.
     dial = driver.find_element(By.ID, "dial")
-    r0, r1 = 22, 108
+    r0, r1 = driver.execute_script("return [DIAL.r0, DIAL.r1]")
     ActionChains(driver).move_to_element_with_offset(dial, 0, -(r0 + (r1 - r0) * 0.5)) \
         .double_click().perform()
     dirs = driver.execute_script("return S.dirs")
@@ -163,4 +163,97 @@ def test_two_keys_and_a_direction_saved(page, clip: Path, run_cli) -> None:
     assert "--keyframes" in cmd and str(save) in cmd
     r = run_cli("correct", clip, "--null", "--quiet", "--hfov", HFOV, "--keyframes", save)
     assert r.returncode == 0, r.stderr
+    assert "refused" not in log.getvalue()
+
+
+def test_a_page_on_another_local_port_cannot_save(page, tmp_path: Path) -> None:
+    """The cookie reaches any page on 127.0.0.1 (cookies ignore ports): a second local
+    server's page posts to /api/save as a cross-site attack would (``no-cors``, with
+    credentials, and as a plain form); nothing is written and each try is a 403."""
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    driver, server, save, log = page
+    target = f"http://127.0.0.1:{server.port}/api/save"
+    evil = (
+        "<!doctype html><html><body><form id=f method=POST enctype=text/plain "
+        f"action='{target}' target=sink><input name='{{\"keys\":[{{\"time\":0,\"lambda\":0.5,"
+        "\"x\":\"' value='\"}]}'></form><iframe name=sink></iframe><script>"
+        f"fetch('{target}', {{method: 'POST', mode: 'no-cors', credentials: 'include',"
+        " headers: {'Content-Type': 'text/plain'},"
+        " body: JSON.stringify({keys: [{time: 0, lambda: 0.5}]})})"
+        ".then(() => { document.title = 'sent'; document.getElementById('f').submit(); },"
+        " (e) => { document.title = 'failed ' + e; });"
+        "</script></body></html>").encode()
+
+    class Evil(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(evil)))
+            self.end_headers()
+            self.wfile.write(evil)
+
+        def log_message(self, *args: object) -> None:
+            pass
+
+    other = ThreadingHTTPServer(("127.0.0.1", 0), Evil)
+    th = threading.Thread(target=other.serve_forever, daemon=True)
+    th.start()
+    try:
+        cookies = {c["name"]: c["value"] for c in driver.get_cookies()}
+        assert cookies.get(f"zbvideo_studio_{server.port}") == server.token  # the page's
+        driver.get(f"http://127.0.0.1:{other.server_address[1]}/")
+        WebDriverWait(driver, 30).until(lambda d: d.title == "sent")
+        WebDriverWait(driver, 30).until(lambda d: save.exists() or len(
+            [ln for ln in log.getvalue().splitlines() if "/api/save" in ln]) >= 2)
+    finally:
+        other.shutdown()
+        other.server_close()
+    assert not save.exists(), "a page of another origin wrote the keyframe file"
+    lines = [ln for ln in log.getvalue().splitlines() if "/api/save" in ln]
+    assert len(lines) == 2 and all(" refused 403 POST " in ln for ln in lines), lines
+    assert all(f"http://127.0.0.1:{other.server_address[1]}" in ln for ln in lines), lines
+    assert not save.exists()
+
+
+def test_the_page_fits_1280x800_with_legible_text(clip: Path, tmp_path: Path) -> None:
+    with running_studio(clip, HFOV, tmp_path / "keys.toml") as (server, _):
+        driver = chrome(tmp_path / "chrome", 1280, 800)
+        try:
+            inner = driver.execute_script("return [innerWidth, innerHeight]")
+            driver.set_window_size(2 * 1280 - inner[0], 2 * 800 - inner[1])
+            driver.get(server.url)
+            WebDriverWait(driver, 60).until(
+                lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-ready") == "1")
+            shown(driver)
+            sw, sh, iw, ih = driver.execute_script(
+                "const e = document.documentElement; return [e.scrollWidth, e.scrollHeight, "
+                "innerWidth, innerHeight];")
+            assert (iw, ih) == (1280, 800)
+            assert sw <= iw and sh <= ih, (sw, sh)
+            small = driver.execute_script(
+                "return [...document.querySelectorAll('body *')].filter((e) => e.offsetParent "
+                "&& [...e.childNodes].some((n) => n.nodeType === 3 && n.textContent.trim()) "
+                "&& parseFloat(getComputedStyle(e).fontSize) < 12).map((e) => e.id || "
+                "e.tagName);")
+            assert small == []
+        finally:
+            driver.quit()
+
+
+def test_the_view_is_progressive(page) -> None:
+    """A λ change shows a half-size JPEG first, then the exact PNG at the display size."""
+    driver, _, _, log = page
+    driver.execute_script("performance.clearResourceTimings()")
+    drag_slider(driver, "lambda", 0.6)
+    src = shown(driver)
+    exact = parse_qs(urlsplit(src).query)
+    names = driver.execute_script(
+        "return performance.getEntriesByType('resource').map((e) => e.name)"
+        ".filter((n) => n.includes('/api/frame') && !n.includes('original=1'))")
+    first = {k: v[0] for k, v in parse_qs(urlsplit(names[0]).query).items()}
+    w, h = (int(x) for x in exact["size"][0].split("x"))
+    assert first["fmt"] == "jpeg" and first["size"] == f"{round(w / 2)}x{round(h / 2)}"
+    assert "fmt" not in exact
     assert "refused" not in log.getvalue()
