@@ -534,3 +534,25 @@ def test_held_out_scenes(held_out_plans: list) -> None:
 def test_held_out_combined_error_at_most_0_6(held_out_plans: list) -> None:
     assert all(_combined(lay, f) <= 0.6 for lay, f in zip(HELD_OUT, held_out_plans, strict=True)
                if lay[1] and (lay[2] or lay[3]))
+
+
+def test_plans_in_parallel_threads_are_identical() -> None:
+    """Two plans of one picture in parallel threads find what one alone finds (the
+    detectors are per thread: shared OpenCV detector objects gave different evidence)."""
+    import threading
+
+    lay = LAYOUTS[0]
+    img = _scene(lay).render(640, 360, lay[0], ss=1).image[:, :, ::-1]
+    corr = Correction(camera=CameraSpec(hfov=lay[0]))
+    alone = plan_image(img, corr).evidence.frames
+    out: list = [None] * 4
+
+    def run(i: int) -> None:
+        out[i] = plan_image(img, corr).evidence.frames
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(o == alone for o in out)

@@ -13,12 +13,13 @@ None of them downloads anything; the cascades come with the ``opencv`` wheel.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from zbvideo.plan.threadlocal import per_thread
 
 __all__ = ["blobs", "faces", "line_segments", "people"]
 
@@ -26,7 +27,7 @@ __all__ = ["blobs", "faces", "line_segments", "people"]
 MIN_SEGMENT = 0.08
 
 
-@functools.lru_cache(maxsize=1)
+@per_thread
 def _lsd() -> Any:
     import cv2
 
@@ -58,7 +59,7 @@ def line_segments(gray: NDArray[np.uint8], min_fraction: float = MIN_SEGMENT
     return seg[np.argsort(-length, kind="stable")]
 
 
-@functools.lru_cache(maxsize=2)
+@per_thread
 def _cascade(name: str) -> Any:
     import cv2
 
@@ -130,7 +131,7 @@ def faces(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
     return _nms(boxes)
 
 
-@functools.lru_cache(maxsize=1)
+@per_thread
 def _hog() -> Any:
     import cv2
 
@@ -152,7 +153,7 @@ def people(gray: NDArray[np.uint8]) -> list[tuple[float, float, float, float]]:
     return _nms(boxes)
 
 
-@functools.lru_cache(maxsize=4)
+@per_thread
 def _blob_detector(area: int) -> Any:
     import cv2
 

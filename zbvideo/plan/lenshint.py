@@ -15,12 +15,13 @@ of at least :data:`MIN_SAGITTA` of the chord, all bowing the same way about the 
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from zbvideo.plan.threadlocal import per_thread
 
 __all__ = ["MIN_ARCS", "MIN_CHAIN", "MIN_SAGITTA", "MIN_TURN_DEG", "curved_edges", "lens_hint"]
 
@@ -38,7 +39,7 @@ MIN_ARCS = 5.0
 _JOINT_DEG, _GAP = 25.0, 0.012
 
 
-@functools.lru_cache(maxsize=1)
+@per_thread
 def _lsd() -> Any:
     import cv2
 
