@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -303,8 +304,18 @@ def _figure(width_in: float, height_in: float) -> Any:
     return Figure(figsize=(width_in, height_in), layout="constrained")
 
 
-def check_plot_path(path: str | os.PathLike[str], overwrite: bool = False) -> Path:
+def check_plot_path(path: str | os.PathLike[str], overwrite: bool = False,
+                    inputs: Sequence[Path] = ()) -> Path:
     """Validate a plot's output path (format and the usual output rules) before any work.
+
+    Parameters
+    ----------
+    path : path
+        The plot to write.
+    overwrite : bool
+        Allow replacing an existing file that is not an input.
+    inputs : sequence of Path
+        Inputs of the job: the plot may never be one of them (even with ``overwrite``).
 
     Raises
     ------
@@ -316,7 +327,7 @@ def check_plot_path(path: str | os.PathLike[str], overwrite: bool = False) -> Pa
         raise OutputFileError(
             f"{out}: a plot is written as {', '.join(PLOT_FORMATS)}; give one of these extensions"
         )
-    return check_output(out, (), overwrite)
+    return check_output(out, list(inputs), overwrite)
 
 
 def _save(fig: Any, path: str | os.PathLike[str], overwrite: bool) -> Path:

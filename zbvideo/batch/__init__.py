@@ -32,6 +32,7 @@ from zbvideo.io.output import temp_pattern
 
 __all__ = [
     "MANIFEST_NAME",
+    "REMEDIES",
     "BatchInterrupted",
     "BatchPlan",
     "DaskExecutor",
@@ -45,6 +46,11 @@ __all__ = [
     "run_batch",
     "run_task",
 ]
+
+
+#: What a failure that a plain rerun cannot help needs (an entry's ``remedy``).
+REMEDIES = {"overwrite": "pass --overwrite to replace the files kept under their output names",
+            "rename": "change their output names ('output', 'output_dir')"}
 
 
 class BatchInterrupted(KeyboardInterrupt):
@@ -85,17 +91,35 @@ def _summary(plan: BatchPlan, executor: Executor, manifest: Manifest,
             "seconds": round(time.perf_counter() - t0, 3), "outputs": outputs}
 
 
-def _prepare(task: Task, manifest: Manifest, overwrite: bool) -> str | None:
-    """Make the output's directory and check its name is free; the failure text, if any."""
+def _prepare(task: Task, manifest: Manifest, overwrite: bool) -> tuple[str, str] | None:
+    """Make the output's directory and check its name is free.
+
+    Returns
+    -------
+    (str, str) or None
+        The failure's text and its remedy (:data:`REMEDIES`), or None when the task may run.
+    """
     out = Path(task.output)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         return (f"{task.input}: cannot make the directory {out.parent} for its output "
-                f"({exc.strerror or exc}); remove the file in the way or change 'output'")
-    if os.path.lexists(out) and not overwrite and not manifest.owns(task):
+                f"({exc.strerror or exc}); remove the file in the way or change 'output'",
+                "rename")
+    if not os.path.lexists(out):
+        return None
+    with contextlib.suppress(OSError):
+        if os.path.samefile(out, task.input):
+            return (f"{task.input}: its output name {out} is the input itself (a hard or "
+                    "symbolic link to it); zbvideo never overwrites an input, even with "
+                    "--overwrite: remove the link or change 'output'", "rename")
+    if not overwrite and not manifest.owns(task):
+        if manifest.unreadable is not None:
+            return (f"{task.input}: {out} exists and the manifest {manifest.path} is "
+                    f"unreadable ({manifest.unreadable}), so this batch cannot tell whether "
+                    "it wrote it; it is kept: pass --overwrite to replace it", "overwrite")
         return (f"{task.input}: {out} exists and was not written by this batch; it is kept: "
-                "move it away or pass --overwrite to replace it")
+                "move it away or pass --overwrite to replace it", "overwrite")
     return None
 
 
@@ -121,7 +145,9 @@ def run_batch(plan: BatchPlan, executor: Executor, dry_run: bool = False,
         ``executor``, ``output_dir``, ``done``/``skipped``/``failed`` counts and
         ``outputs``: one entry per input with ``input``, ``output``, ``status``
         (``done``, ``skipped``, ``failed``, ``pending`` for a dry run) and, for
-        failures, ``error``.
+        failures, ``error``; a failure that a plain rerun cannot help also has
+        ``remedy`` (:data:`REMEDIES`: ``overwrite`` for a file kept under the output
+        name, ``rename`` for an output name that cannot be used).
 
     Raises
     ------
@@ -156,7 +182,7 @@ def run_batch(plan: BatchPlan, executor: Executor, dry_run: bool = False,
             entry["status"] = "pending"
             problem = _prepare(task, manifest, overwrite)
             if problem is not None:
-                entry.update(status="failed", error=problem)
+                entry.update(status="failed", error=problem[0], remedy=problem[1])
                 continue
             _clean_leftovers(task)
             todo.append(task)

@@ -89,26 +89,38 @@ def write_file_atomically(path: Path, data: bytes) -> None:
     fsync_dir(path.parent)
 
 
-def _read_manifest(path: Path) -> dict[str, Any]:
-    """The manifest's outputs, or {} when missing, unreadable, not ours or malformed."""
+def _read_manifest(path: Path) -> tuple[dict[str, Any], str | None]:
+    """The manifest's outputs, or {} when missing, unreadable, not ours or malformed.
+
+    Returns
+    -------
+    (dict, str or None)
+        The records, and why a file present under the manifest's name was not read
+        (None when there is none, or it was read).
+    """
     try:
         fd = os.open(path, os.O_RDONLY | _NOFOLLOW)
-    except OSError:
-        return {}
+    except FileNotFoundError:
+        return {}, None
+    except OSError as exc:
+        return {}, f"cannot be opened: {exc.strerror or exc}"
     try:
         with os.fdopen(fd, "rb") as fh:
-            if not os.path.isfile(path) or os.fstat(fh.fileno()).st_size > _MAX_MANIFEST:
-                return {}
+            if not os.path.isfile(path):
+                return {}, "not a regular file"
+            if os.fstat(fh.fileno()).st_size > _MAX_MANIFEST:
+                return {}, f"over {_MAX_MANIFEST >> 20} MiB"
             doc = json.loads(fh.read().decode("utf-8"))
     except (OSError, ValueError):
-        return {}
+        return {}, "not valid JSON: damaged, or not a zbvideo manifest"
     if not isinstance(doc, dict) or doc.get("version") != Manifest.VERSION:
-        return {}
+        return {}, f"not a version {Manifest.VERSION} zbvideo manifest"
     outputs = doc.get("outputs")
     if not isinstance(outputs, dict):
-        return {}
+        return {}, "no 'outputs' table"
     # An entry that is not an object is not a record: its output is redone.
-    return {k: v for k, v in outputs.items() if isinstance(k, str) and isinstance(v, dict)}
+    return {k: v for k, v in outputs.items() if isinstance(k, str) and isinstance(v, dict)
+            }, None
 
 
 class Manifest:
@@ -124,7 +136,10 @@ class Manifest:
 
     def __init__(self, output_dir: Path) -> None:
         self.path = output_dir / MANIFEST_NAME
-        self.entries: dict[str, dict[str, Any]] = _read_manifest(self.path)
+        #: Why the file under the manifest's name could not be read (None: read, or none).
+        self.unreadable: str | None
+        self.entries: dict[str, dict[str, Any]]
+        self.entries, self.unreadable = _read_manifest(self.path)
 
     @staticmethod
     def input_identity(path: str) -> dict[str, int]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from zbvideo.cli.common import print_json
 
@@ -86,6 +87,22 @@ def run(args: argparse.Namespace) -> int:
                          f" ({summary['executor']})\n")
     if summary["failed"]:
         sys.stderr.write(f"zbvideo: error: {summary['failed']} of {len(summary['outputs'])} "
-                         "inputs failed (listed above); rerun to retry them\n")
+                         f"inputs failed (listed above); {_remedy(summary)}\n")
         return 1
     return 0
+
+
+def _remedy(summary: dict[str, Any]) -> str:
+    """What to do about the failures: a rerun retries only those a rerun can help."""
+    from zbvideo.batch import REMEDIES
+
+    failed = [e for e in summary["outputs"] if e["status"] == "failed"]
+    needs = {r: sum(1 for e in failed if e.get("remedy") == r) for r in REMEDIES}
+    retry = len(failed) - sum(needs.values())
+    parts = [f"{n} of them: {REMEDIES[r]} (a rerun alone fails the same way)"
+             if n != len(failed) else f"{REMEDIES[r]} (a rerun alone fails the same way)"
+             for r, n in needs.items() if n]
+    if retry:
+        parts.append("rerun to retry them" if retry == len(failed)
+                     else f"rerun to retry the other {retry}")
+    return "; ".join(parts)

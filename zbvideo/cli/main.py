@@ -10,6 +10,7 @@ into status 130, never a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import pkgutil
 import signal
@@ -64,8 +65,22 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated
 
 
+def _names_printable() -> None:
+    """Let standard output print file names that are not UTF-8 as the bytes they are.
+
+    Such a name reaches Python with lone surrogates (``surrogateescape``); a UTF-8
+    locale's strict standard output would raise on it (``UnicodeEncodeError``).
+    """
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) == "strict" and hasattr(stream, "reconfigure"):
+            with contextlib.suppress(ValueError, AttributeError, OSError):
+                stream.reconfigure(errors="surrogateescape" if stream is sys.stdout
+                                   else "backslashreplace")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    _names_printable()
     parser = build_parser()
     args = parser.parse_args(argv)
     if threading.current_thread() is threading.main_thread():

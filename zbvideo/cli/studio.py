@@ -66,6 +66,10 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.port <= 65535:
         raise InvalidArgumentError(f"--port {args.port} is not a port number (0 to 65535)")
+    if args.save is not None:
+        from zbvideo.io.output import check_name_length
+
+        check_name_length(args.save, "--save")
     session = open_studio(args.input, settings_from_args(args), save=args.save,
                           flags=_flags(args))
     try:

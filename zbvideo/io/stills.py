@@ -160,6 +160,33 @@ def _channels(image: NDArray) -> int:
 
 
 @contextlib.contextmanager
+def _opencv_name(path: str | os.PathLike[str]) -> Iterator[str]:
+    """A name OpenCV can open for ``path``.
+
+    OpenCV's Python bindings take file names as UTF-8 and crash (a segmentation fault)
+    on a name that is not (read from the command line with ``surrogateescape``). Such a
+    path is reached through a symbolic link with an ASCII name in a private temporary
+    directory, removed afterwards; the extension is kept where it is ASCII (writers
+    choose the format from it).
+    """
+    name = os.fspath(path)
+    try:
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        pass
+    else:
+        yield name
+        return
+    suffix = Path(name).suffix
+    if not suffix.isascii():
+        suffix = ""
+    with tempfile.TemporaryDirectory(prefix="zbvideo-name.") as d:
+        link = os.path.join(d, f"file{suffix}")
+        os.symlink(os.path.abspath(name), link)
+        yield link
+
+
+@contextlib.contextmanager
 def _captured_c_stderr() -> Iterator[list[str]]:
     """Send what C libraries print on file descriptor 2 to a buffer.
 
@@ -265,7 +292,9 @@ def read_image(path: str | os.PathLike[str]) -> tuple[NDArray, ImageInfo]:
     if img is None:
         with _captured_c_stderr() as lines:
             try:
-                img, types, blobs = cv2.imreadWithMetadata(str(p), flags=cv2.IMREAD_UNCHANGED)
+                with _opencv_name(p) as name:
+                    img, types, blobs = cv2.imreadWithMetadata(name,
+                                                               flags=cv2.IMREAD_UNCHANGED)
             except cv2.error as exc:
                 img, types, blobs = None, None, None
                 lines.append(str(exc).strip().splitlines()[-1])
@@ -471,10 +500,11 @@ def write_image(
     params = _encode_params(fmt, quality)
     with atomic_output(path, replace) as tmp, _captured_c_stderr() as lines:
         try:
-            if kinds:
-                ok = cv2.imwriteWithMetadata(str(tmp), img, kinds, blobs, params)
-            else:
-                ok = cv2.imwrite(str(tmp), img, params)
+            with _opencv_name(tmp) as name:
+                if kinds:
+                    ok = cv2.imwriteWithMetadata(name, img, kinds, blobs, params)
+                else:
+                    ok = cv2.imwrite(name, img, params)
         except cv2.error as exc:
             raise OutputFileError(f"cannot be written as {fmt.upper()} "
                                   f"({str(exc).strip().splitlines()[-1]})", filename=path) from None

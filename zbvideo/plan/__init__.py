@@ -48,6 +48,12 @@ PREFER: dict[str, float] = {"shapes": 0.25, "balanced": 0.5, "lines": 0.75}
 DEFAULT_RATE = 2.0
 #: Default analysis width in pixels.
 DEFAULT_WIDTH = 640
+#: Smallest side of the analysis picture the detectors work on, pixels.
+MIN_ANALYSIS_SIDE = 16
+#: Largest analysis width, pixels.
+MAX_ANALYSIS_WIDTH = 8192
+#: Range of the sampling rate, frames per second.
+RATE_RANGE = (1e-3, 1e3)
 #: Object weights by detector.
 _KIND_WEIGHT = {"face": 2.0, "person": 1.5, "blob": 1.0}
 #: Most segments one shot's choice is scored on (the longest).
@@ -285,10 +291,24 @@ def _to_bgr8(image: NDArray) -> NDArray[np.uint8]:
     return np.ascontiguousarray(img)
 
 
-def _analysis_size(width: int, height: int, target: int) -> tuple[int, int]:
-    if width <= target:
-        return width, height
-    return target, max(2, round(height * target / width))
+def _analysis_size(width: int, height: int, target: int,
+                   source: str | None = None) -> tuple[int, int]:
+    """The analysis picture's size; refused (one line) where the detectors cannot work."""
+    if not (isinstance(target, (int, np.integer)) and not isinstance(target, bool)
+            and MIN_ANALYSIS_SIDE <= target <= MAX_ANALYSIS_WIDTH):
+        raise InvalidArgumentError(f"--analysis-width {target!r} is outside "
+                                   f"{MIN_ANALYSIS_SIDE} to {MAX_ANALYSIS_WIDTH} px: give a "
+                                   f"width such as {DEFAULT_WIDTH}")
+    size = (width, height) if width <= target else (target,
+                                                    max(2, round(height * target / width)))
+    if min(size) < MIN_ANALYSIS_SIDE:
+        at = "" if size == (width, height) else f", analysed at {size[0]}x{size[1]} px"
+        raise InvalidArgumentError(f"the picture is {width}x{height} px{at}: under "
+                                   f"{MIN_ANALYSIS_SIDE} px a side, too small to find lines "
+                                   "or objects in; give --lambda instead of planning (or a "
+                                   "larger --analysis-width)",
+                                   filename=None if source in (None, "<array>") else source)
+    return size
 
 
 def _reduce(bgr: NDArray[np.uint8], aw: int, ah: int) -> NDArray[np.uint8]:
@@ -418,7 +438,7 @@ def plan_image(image: NDArray, correction: Correction | None = None, *,
     """
     correction = correction or Correction()
     h, w = image.shape[:2]
-    aw, ah = _analysis_size(w, h, analysis_width)
+    aw, ah = _analysis_size(w, h, analysis_width, source)
     views = make_views(correction, w, h, aw, ah)
     m = _mu(prefer, mu)
     default = _default_lambda(m, views.plane.R)
@@ -578,7 +598,7 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
     prefer, mu :
         The trade-off (see :func:`plan_image`).
     rate : float
-        Frames analysed per second (> 0).
+        Frames analysed per second (:data:`RATE_RANGE`: 0.001 to 1000).
     analysis_width : int
         Analysis width in pixels.
 
@@ -598,9 +618,10 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
     from zbvideo.io.probe import is_still_image
 
     src = check_input(path)
-    if not (math.isfinite(rate) and rate > 0):
-        raise InvalidArgumentError(f"sampling rate {rate!r} must be a positive number of "
-                                   "frames per second")
+    if not (math.isfinite(rate) and RATE_RANGE[0] <= rate <= RATE_RANGE[1]):
+        raise InvalidArgumentError(f"--rate {rate!r} is outside {RATE_RANGE[0]:g} to "
+                                   f"{RATE_RANGE[1]:g} frames analysed per second: give e.g. "
+                                   f"{DEFAULT_RATE:g}")
     if is_still_image(src):
         from zbvideo.io.stills import read_image
 
@@ -615,7 +636,7 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
     vs = open_video(src)
     try:
         w, h = vs.width, vs.height
-        aw, ah = _analysis_size(w, h, analysis_width)
+        aw, ah = _analysis_size(w, h, analysis_width, str(src))
         views = make_views(correction, w, h, aw, ah, float(vs.pixel_aspect))
         default = _default_lambda(m, views.plane.R)
         ev = Evidence(str(src), w, h, [aw, ah], 0, mu=m, default_lambda=default)

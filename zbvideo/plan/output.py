@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from zbvideo.io.output import atomic_output, check_input, check_output
+from zbvideo.io.output import atomic_output, check_input, check_output, display_name
 from zbvideo.plan import PlanResult, plan_clip
 from zbvideo.settings import Correction
 
@@ -20,7 +20,8 @@ def run_plan(src: str | Path, out: str | Path, correction: Correction, *,
              overwrite: bool = False) -> dict[str, Any]:
     """Plan ``src`` and write the keyframe file ``out`` (and the ``report`` picture).
 
-    Both outputs are checked before any work and written atomically.
+    Both outputs are checked before any work and written atomically; neither may be
+    the input (even with ``overwrite``) nor the other output.
 
     Returns
     -------
@@ -31,8 +32,12 @@ def run_plan(src: str | Path, out: str | Path, correction: Correction, *,
     target = check_output(out, [inp], overwrite)
     if report is not None:
         from zbvideo.analysis import check_plot_path
+        from zbvideo.errors import OutputFileError
 
-        check_plot_path(report, overwrite)
+        rep = check_plot_path(report, overwrite, [inp])  # never the input, even --overwrite
+        if rep.resolve() == target.resolve():
+            raise OutputFileError("--report names the keyframe file -o writes: give the "
+                                  "report another name", filename=rep)
     res = plan_clip(inp, correction, prefer=prefer, mu=mu, rate=rate,
                     analysis_width=analysis_width)
     from zbvideo.progress import warn
@@ -40,7 +45,8 @@ def run_plan(src: str | Path, out: str | Path, correction: Correction, *,
     for note in res.evidence.warnings:  # e.g. a missing lens: one line each
         warn(note)
     with atomic_output(target, replace=overwrite) as tmp:
-        tmp.write_text(res.toml(), encoding="utf-8")
+        # A file name that is not UTF-8 (in the header comment) is written escaped.
+        tmp.write_text(res.toml(), encoding="utf-8", errors="backslashreplace")
     if report is not None:
         write_report(res, report, overwrite)
     return {"output": str(target), "report": None if report is None else str(report),
@@ -67,7 +73,7 @@ def write_report(res: PlanResult, path: str | Path, overwrite: bool = False) -> 
         ax.axvline(_time_of(ev, c), color="w", lw=0.8)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("direction φ (°)")
-    ax.set_title(f"λ(φ, t) planned for {Path(ev.source).name}")
+    ax.set_title(f"λ(φ, t) planned for {display_name(Path(ev.source).name)}")
     fig.colorbar(im, ax=ax, label="λ")
     for row, fe in enumerate(show, start=1):
         a = fig.add_subplot(grid[row, 0])

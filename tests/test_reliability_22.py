@@ -1,0 +1,332 @@
+"""Issue 22: bad names, paths, numbers and files found on a quiet machine.
+
+Each refusal runs the installed command (``python -m zbvideo``) and must end with one
+line on stderr naming what is wrong and what to do, exit status 2, no traceback,
+nothing under the target name and the input untouched.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from conftest import ZBVIDEO
+from media import make_clip
+
+from zbvideo.errors import InputFileError, OutputFileError
+from zbvideo.io import output as output_mod
+from zbvideo.io.output import atomic_output, check_input, remove_stale_parts
+
+
+def _run(*args: object, cwd: Path, timeout: float = 120,
+         **kw: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*ZBVIDEO, *map(str, args)], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout, check=False, **kw)  # type: ignore[call-overload]
+
+
+def _digest(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()
+
+
+def _one_line(r: subprocess.CompletedProcess[str], *needles: str, status: int = 2) -> None:
+    assert r.returncode == status, (r.returncode, r.stderr)
+    assert "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("zbvideo: error: "), r.stderr
+    for n in needles:
+        assert n in r.stderr, r.stderr
+
+
+def _parts(d: Path) -> list[str]:
+    return sorted(p.name for p in d.iterdir() if output_mod.TEMP_MARKER in p.name)
+
+
+@pytest.fixture
+def clip(tmp_path: Path) -> Path:
+    """A 64x48 H.264 clip of 6 frames."""
+    return make_clip(tmp_path / "clip.mp4", n_frames=6).path
+
+
+@pytest.fixture
+def still(tmp_path: Path) -> Path:
+    """A 96x64 PNG with some texture."""
+    p = tmp_path / "still.png"
+    rng = np.random.default_rng(1)
+    cv2.imwrite(str(p), rng.integers(0, 255, (64, 96, 3), dtype=np.uint8))
+    return p
+
+
+# -- 1: names that are not UTF-8 --------------------------------------------------------------
+def test_a_still_output_name_that_is_not_utf8_is_written(still: Path) -> None:
+    name = os.fsdecode(b"\xfe.png")
+    r = _run("correct", still.name, "-o", name, "--hfov", "100", "--quiet", cwd=still.parent)
+    assert r.returncode == 0, r.stderr
+    assert (still.parent / name).stat().st_size > 0
+    assert _parts(still.parent) == []
+
+
+def test_a_still_input_name_that_is_not_utf8_is_read(still: Path) -> None:
+    src = still.parent / os.fsdecode(b"\xfd.png")
+    shutil.copy(still, src)
+    r = _run("correct", src.name, "-o", "out.png", "--hfov", "100", "--quiet",
+             cwd=still.parent)
+    assert r.returncode == 0, r.stderr
+    assert (still.parent / "out.png").stat().st_size > 0
+
+
+def test_batch_on_an_input_name_that_is_not_utf8(clip: Path, tmp_path: Path) -> None:
+    (tmp_path / "in").mkdir()
+    name = os.fsdecode(b"\xff.mp4")
+    shutil.copy(clip, tmp_path / "in" / name)
+    (tmp_path / "jobs.toml").write_text('output_dir = "out"\n[[job]]\ninput = "in/*.mp4"\n'
+                                        "hfov = 100\n")
+    env = {**os.environ, "PYTHONIOENCODING": "utf-8:strict"}  # a UTF-8 locale's stdout
+    r = _run("batch", "jobs.toml", cwd=tmp_path, env=env, errors="surrogateescape")
+    assert r.returncode == 0, r.stderr
+    assert os.fsdecode(b"out/\xff.mp4") in r.stdout  # the name's own bytes
+    assert "Traceback" not in r.stderr
+    assert (tmp_path / "out" / name).stat().st_size > 0
+    r = _run("batch", "jobs.toml", cwd=tmp_path, env=env,  # the manifest
+             errors="surrogateescape")  # reads it back
+    assert r.returncode == 0 and "1 skipped" in r.stdout, (r.stdout, r.stderr)
+
+
+def test_plan_names_that_are_not_utf8(still: Path) -> None:
+    keys, report = os.fsdecode(b"\xfb.toml"), os.fsdecode(b"\xfa.png")
+    src = still.parent / os.fsdecode(b"\xf9.png")
+    shutil.copy(still, src)
+    r = _run("plan", src.name, "-o", keys, "--report", report, "--hfov", "100",
+             cwd=still.parent)
+    assert r.returncode == 0, r.stderr
+    assert (still.parent / keys).read_text(encoding="utf-8").startswith("# zbvideo plan of")
+    assert (still.parent / report).stat().st_size > 0
+
+
+# -- 2: an input behind a directory the user cannot enter ---------------------------------------
+def test_check_input_on_a_path_that_cannot_be_reached(monkeypatch: pytest.MonkeyPatch,
+                                                      tmp_path: Path) -> None:
+    def denied(self: Path, *a: object, **k: object) -> bool:
+        raise PermissionError(13, "Permission denied", str(self))
+
+    monkeypatch.setattr(Path, "exists", denied)
+    with pytest.raises(InputFileError, match=r"clip\.mp4: cannot be reached: a directory on its "
+                                             "path is not accessible"):
+        check_input(tmp_path / "locked" / "clip.mp4")
+
+
+def _as_nobody() -> list[str] | None:
+    """A command prefix running as user nobody, if this is root and nobody can run Python."""
+    if os.geteuid() != 0 or shutil.which("setpriv") is None:
+        return None
+    prefix = ["setpriv", "--reuid=nobody", "--regid=nogroup", "--clear-groups"]
+    try:
+        ok = subprocess.run([*prefix, sys.executable, "-c", "import zbvideo"], timeout=60,
+                            capture_output=True, env={**os.environ}, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return prefix if ok.returncode == 0 else None
+
+
+def test_an_input_in_a_directory_the_user_cannot_enter(clip: Path, tmp_path: Path) -> None:
+    prefix = _as_nobody()
+    if prefix is None:
+        pytest.skip("needs root and a Python that user nobody may run")
+    locked = tmp_path / "d" / "locked"
+    locked.mkdir(parents=True)
+    shutil.copy(clip, locked / "clip.mp4")
+    locked.chmod(0o700)
+    tmp_path.chmod(0o777)
+    (tmp_path / "d").chmod(0o777)
+    r = subprocess.run([*prefix, *ZBVIDEO, "correct", "d/locked/clip.mp4", "-o", "out.mp4",
+                        "--hfov", "100"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=120, check=False)
+    _one_line(r, "d/locked/clip.mp4", "not accessible")
+    assert not (tmp_path / "out.mp4").exists()
+
+
+# -- 3: names over 255 bytes ---------------------------------------------------------------------
+@pytest.mark.parametrize("cmd", ["correct", "plan", "plan-report", "studio"])
+def test_names_over_255_bytes_are_refused_up_front(cmd: str, clip: Path) -> None:
+    long = "é" * 130  # 260 bytes in UTF-8, 130 characters
+    before = _digest(clip)
+    args = {"correct": ["correct", clip.name, "-o", f"{long}.mp4"],
+            "plan": ["plan", clip.name, "-o", f"{long}.toml"],
+            "plan-report": ["plan", clip.name, "-o", "k.toml", "--report", f"{long}.png"],
+            "studio": ["studio", clip.name, "--save", f"{long}.toml", "--port", "0"]}[cmd]
+    r = _run(*args, "--hfov", "100", cwd=clip.parent, timeout=60)
+    _one_line(r, "bytes", "255", "shorter name")
+    assert sorted(p.name for p in clip.parent.iterdir()) == [clip.name]
+    assert _digest(clip) == before
+
+
+# -- 9: part files of a killed run ----------------------------------------------------------------
+def test_a_part_file_of_a_dead_process_is_removed(tmp_path: Path) -> None:
+    target = tmp_path / "out.png"
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()  # a process id that is gone (not reused this soon)
+    dead = tmp_path / f".out.p{child.pid}.abcd1234{output_mod.TEMP_MARKER}.png"
+    dead.write_bytes(b"partial")
+    live = tmp_path / f".out.p{os.getpid()}.abcd1234{output_mod.TEMP_MARKER}.png"
+    live.write_bytes(b"mine")  # this very process: alive
+    old = tmp_path / f".out.abcd1234{output_mod.TEMP_MARKER}.png"  # no process id: kept
+    old.write_bytes(b"old")
+    other = tmp_path / f".other.p{child.pid}.abcd1234{output_mod.TEMP_MARKER}.png"
+    other.write_bytes(b"another target")
+    assert remove_stale_parts(target) == [dead]
+    assert live.exists() and old.exists() and other.exists()
+
+
+def test_a_part_file_locked_by_its_writer_is_kept(tmp_path: Path) -> None:
+    """Another machine's (or PID namespace's) writer: its id is unknown here, its lock not."""
+    target = tmp_path / "out.png"
+    with atomic_output(target) as tmp:
+        tmp.write_bytes(b"data")
+        foreign = tmp.with_name(tmp.name.replace(f".p{os.getpid()}.", ".p999999999."))
+        os.link(tmp, foreign)  # the same file, so the same (held) lock
+        assert remove_stale_parts(target) == []
+        assert foreign.exists()
+        foreign.unlink()
+    assert target.read_bytes() == b"data"
+
+
+def test_kill_9_of_correct_leaves_a_part_file_that_the_next_run_removes(clip: Path) -> None:
+    big = make_clip(clip.parent / "long.mp4", n_frames=240, size=(320, 240)).path
+    before = _digest(big)
+    proc = subprocess.Popen([*ZBVIDEO, "correct", big.name, "-o", "out.mkv", "--hfov", "100",
+                             "--codec", "ffv1", "--quiet"], cwd=clip.parent,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(p.stat().st_size > 0 for p in clip.parent.iterdir()
+                      if output_mod.TEMP_MARKER in p.name):
+            assert proc.poll() is None, "the run ended before it was killed"
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert len(_parts(clip.parent)) == 1 and not (clip.parent / "out.mkv").exists()
+    r = _run("correct", clip.name, "-o", "out.mkv", "--hfov", "100", "--codec", "ffv1",
+             "--quiet", cwd=clip.parent)
+    assert r.returncode == 0, r.stderr
+    assert _parts(clip.parent) == []
+    assert (clip.parent / "out.mkv").stat().st_size > 0
+    assert _digest(big) == before
+
+
+def test_check_output_refuses_a_long_component() -> None:
+    with pytest.raises(OutputFileError, match="300 bytes"):
+        output_mod.check_output(Path("a" * 300 + ".mp4").with_suffix(""))
+
+
+# -- 4: pictures too small to analyse, sampling numbers out of range ------------------------------
+@pytest.mark.parametrize(("size", "flags", "words"), [
+    ((1, 1), [], ["tiny.png", "1x1 px", "16 px a side", "--lambda"]),
+    ((2, 2), [], ["tiny.png", "2x2 px", "16 px a side"]),
+    ((640, 8), [], ["tiny.png", "640x8 px", "16 px a side"]),
+    ((96, 64), ["--analysis-width", "1"], ["--analysis-width 1", "16 to 8192"]),
+    ((96, 64), ["--analysis-width", "0"], ["--analysis-width 0"]),
+])
+def test_plan_refuses_pictures_too_small_to_analyse(tmp_path: Path, size: tuple[int, int],
+                                                    flags: list[str], words: list[str]) -> None:
+    src = tmp_path / "tiny.png"
+    cv2.imwrite(str(src), np.full((size[1], size[0], 3), 90, np.uint8))
+    r = _run("plan", src.name, "-o", "k.toml", "--hfov", "100", *flags, cwd=tmp_path)
+    _one_line(r, *words)
+    assert not (tmp_path / "k.toml").exists()
+
+
+def test_correct_lambda_auto_refuses_a_tiny_picture(tmp_path: Path) -> None:
+    src = tmp_path / "tiny.png"
+    cv2.imwrite(str(src), np.full((2, 2, 3), 90, np.uint8))
+    r = _run("correct", src.name, "-o", "out.png", "--hfov", "100", "--lambda", "auto",
+             cwd=tmp_path)
+    _one_line(r, "tiny.png", "2x2 px", "--lambda")
+    assert not (tmp_path / "out.png").exists()
+
+
+@pytest.mark.parametrize("rate", ["1e-300", "1e-4", "1e300", "5000"])
+def test_plan_refuses_a_rate_out_of_range(clip: Path, rate: str) -> None:
+    r = _run("plan", clip.name, "-o", "k.toml", "--hfov", "100", "--rate", rate,
+             cwd=clip.parent)
+    _one_line(r, "--rate", "0.001 to 1000")
+
+
+# -- 5: --report never replaces the input ---------------------------------------------------------
+@pytest.mark.parametrize("how", ["same", "hardlink", "symlink"])
+def test_plan_report_may_not_be_the_input(still: Path, how: str) -> None:
+    before = _digest(still)
+    report = {"same": still.name, "hardlink": "hl.png", "symlink": "sl.png"}[how]
+    if how == "hardlink":
+        os.link(still, still.parent / report)
+    elif how == "symlink":
+        (still.parent / report).symlink_to(still.name)
+    r = _run("plan", still.name, "-o", "k.toml", "--report", report, "--overwrite",
+             "--hfov", "100", cwd=still.parent)
+    _one_line(r, report, "is the input")
+    assert _digest(still) == before
+    assert not (still.parent / "k.toml").exists()
+
+
+def test_plan_report_may_not_be_the_keyframe_file(still: Path) -> None:
+    r = _run("plan", still.name, "-o", "k.png", "--report", "k.png", "--hfov", "100",
+             cwd=still.parent)
+    _one_line(r, "k.png", "--report names the keyframe file")
+    assert not (still.parent / "k.png").exists()
+
+
+# -- 16: what a batch says when a rerun cannot help -----------------------------------------------
+def _batch_dir(tmp_path: Path, clip: Path) -> Path:
+    (tmp_path / "in").mkdir()
+    shutil.copy(clip, tmp_path / "in" / "a.mp4")
+    (tmp_path / "jobs.toml").write_text('output_dir = "out"\n[[job]]\ninput = "in/*.mp4"\n'
+                                        "hfov = 100\n")
+    return tmp_path
+
+
+def test_batch_with_a_corrupt_manifest_says_so_and_names_overwrite(clip: Path,
+                                                                     tmp_path: Path) -> None:
+    d = _batch_dir(tmp_path, clip)
+    assert _run("batch", "jobs.toml", cwd=d).returncode == 0
+    (d / "out" / ".zbvideo-batch.json").write_text("{not json")
+    before = _digest(d / "out" / "a.mp4")
+    r = _run("batch", "jobs.toml", cwd=d)
+    assert r.returncode == 1
+    assert "manifest" in r.stdout and "unreadable" in r.stdout and "not valid JSON" in r.stdout
+    assert "--overwrite" in r.stdout
+    _one_line(r, "pass --overwrite", "a rerun alone fails the same way", status=1)
+    assert "rerun to retry" not in r.stderr
+    assert _digest(d / "out" / "a.mp4") == before  # kept
+    assert _run("batch", "jobs.toml", "--overwrite", cwd=d).returncode == 0
+
+
+def test_batch_keeping_a_user_file_does_not_say_rerun(clip: Path, tmp_path: Path) -> None:
+    d = _batch_dir(tmp_path, clip)
+    (d / "out").mkdir()
+    (d / "out" / "a.mp4").write_bytes(b"mine")
+    r = _run("batch", "jobs.toml", cwd=d)
+    _one_line(r, "pass --overwrite", status=1)
+    assert "rerun to retry" not in r.stderr
+    assert (d / "out" / "a.mp4").read_bytes() == b"mine"
+
+
+def test_batch_output_that_is_a_hard_link_of_the_input_says_it_is_the_input(
+        clip: Path, tmp_path: Path) -> None:
+    d = _batch_dir(tmp_path, clip)
+    (d / "out").mkdir()
+    os.link(d / "in" / "a.mp4", d / "out" / "a.mp4")
+    before = _digest(d / "in" / "a.mp4")
+    for extra in ((), ("--overwrite",)):
+        r = _run("batch", "jobs.toml", *extra, cwd=d)
+        assert "is the input itself" in r.stdout, r.stdout
+        assert "--overwrite to replace" not in r.stdout
+        _one_line(r, "change their output names", status=1)
+        assert _digest(d / "in" / "a.mp4") == before
