@@ -13,10 +13,11 @@ parts of its own layer or lower ones, never higher ones:
 
 ==  =========================================  ===========================================
  0  root, errors, configfile, progress,        independent: the package's lazy names, the
-    stages, synth, limits                      exception tree, config-file reading, the
+    stages, synth, limits, numbers             exception tree, config-file reading, the
                                                progress bar, the pipeline's queues and
                                                stage clocks, synthetic test scenes, the
-                                               up-front size and memory checks
+                                               up-front size and memory checks, bounded
+                                               reading of user numbers
  1  geometry                                   pure maths (never PyAV)
  2  keyframes                                  the λ keyframe file and ``LambdaTrack``
  3  maps                                       every remap grid, ``GridSource`` (never PyAV)
@@ -61,7 +62,7 @@ PACKAGE = Path(zbvideo.geometry.__file__).resolve().parent.parent
 
 #: Parts by layer, lowest first (see the module docstring).
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("root", "errors", "configfile", "progress", "stages", "synth", "limits"),
+    ("root", "errors", "configfile", "progress", "stages", "synth", "limits", "numbers"),
     ("geometry",),
     ("keyframes", "lensdb"),
     ("maps",),

@@ -330,3 +330,64 @@ def test_batch_output_that_is_a_hard_link_of_the_input_says_it_is_the_input(
         assert "--overwrite to replace" not in r.stdout
         _one_line(r, "change their output names", status=1)
         assert _digest(d / "in" / "a.mp4") == before
+
+
+# -- 6: numbers bounded before exact arithmetic ---------------------------------------------------
+@pytest.mark.parametrize(("flag", "value", "words"), [
+    ("--time", "1e400", ["is too large", "1e+12"]),
+    ("--time", "1e309", ["is too large"]),
+    ("--time", "99999999999999999999999", ["is too large"]),
+    ("--time", "1e100000000", ["is too large"]),
+    ("--time", "-1e100000000", ["is negative"]),
+    ("--time", "1e-100000000", ["decimal places"]),
+    ("--time", "1" * 90, ["significant digits"]),
+    ("--time", "1/0", ["divides by zero"]),
+    ("--preview-at", "1e400", ["is too large"]),
+    ("--preview-at", "1e100000000", ["is too large"]),
+])
+def test_huge_times_are_refused_at_once(clip: Path, flag: str, value: str,
+                                        words: list[str]) -> None:
+    if flag == "--time":
+        args = ["preview", clip.name, "-o", "p.png", f"--time={value}"]
+    else:
+        args = ["correct", clip.name, "--preview", "p.png", f"--preview-at={value}"]
+    t0 = time.monotonic()
+    r = _run(*args, "--hfov", "100", cwd=clip.parent, timeout=60)
+    assert time.monotonic() - t0 < 30  # 1e100000000 used to run for minutes
+    _one_line(r, flag, *words)
+    assert not (clip.parent / "p.png").exists()
+
+
+@pytest.mark.parametrize(("text", "words"), [
+    ("time = 1e300", ["'time' = 1e+300 is too large", "1e+12"]),
+    ("time = 1e-300", ["decimal places"]),
+    ("time = -0.5", ["is negative"]),
+])
+def test_keyframe_times_are_bounded(clip: Path, text: str, words: list[str]) -> None:
+    kf = clip.parent / "kf.toml"
+    kf.write_text(f"schema_version = 1\n[[key]]\ntime = 0\nlambda = 0.2\n[[key]]\n{text}\n"
+                  "lambda = 0.8\n")
+    r = _run("correct", clip.name, "-o", "out.mp4", "--hfov", "100", "--keyframes", kf.name,
+             cwd=clip.parent)
+    _one_line(r, "kf.toml", *words)
+    assert not (clip.parent / "out.mp4").exists()
+
+
+def test_bounded_fraction_reads_exact_numbers() -> None:
+    from fractions import Fraction
+
+    from zbvideo.errors import ConfigError
+    from zbvideo.numbers import bounded_fraction, bounded_seconds, bounded_value
+
+    assert bounded_seconds("2.5", "--time") == Fraction(5, 2)
+    assert bounded_seconds("1001/30000", "--time") == Fraction(1001, 30000)
+    assert bounded_seconds(" 0.000 ", "--time") == 0
+    assert bounded_seconds("1e12", "--time") == 10**12
+    assert bounded_fraction("-3e2", "x", lo=-1000, hi=1000) == -300
+    assert bounded_value(1.96, "t", lo=0, hi=10) == Fraction(49, 25)
+    with pytest.raises(ConfigError, match=r"t = an integer of 16610 bits is too large: give "
+                                          r"a number of at most 10"):
+        bounded_value(10**5000, "t", hi=10, error=ConfigError)
+    for bad in ("1.0000000000001e12", "1e13", "nan", "", "1e", "e5", ".", "--1"):
+        with pytest.raises(ValueError, match="--time"):
+            bounded_seconds(bad, "--time")

@@ -51,6 +51,7 @@ from numpy.typing import NDArray
 from zbvideo.configfile import parse_toml, read_config_text, unknown_key
 from zbvideo.errors import ConfigError, InvalidArgumentError
 from zbvideo.geometry.projection import LambdaField
+from zbvideo.numbers import MAX_TIME_S, bounded_value
 
 if TYPE_CHECKING:
     pass
@@ -89,16 +90,17 @@ def exact_seconds(value: object, where: str) -> Fraction:
     Raises
     ------
     ConfigError
-        If the value is not a finite, non-negative number.
+        If the value is not a finite, non-negative number of at most
+        :data:`~zbvideo.numbers.MAX_TIME_S` seconds.
     """
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"{where} must be a number of seconds, not {_kind(value)}")
     if isinstance(value, float) and not math.isfinite(value):
         raise ConfigError(f"{where} = {value!r} is not a finite number of seconds")
-    t = Fraction(value) if isinstance(value, int) else Fraction(repr(value))
-    if t < 0:
+    if value < 0:
         raise ConfigError(f"{where} = {value!r} is negative: times count from the first frame (0)")
-    return t
+    # Bounded before it is built (zbvideo.numbers): at most MAX_TIME_S, 60 decimal places.
+    return bounded_value(value, where, lo=0, hi=MAX_TIME_S, unit="seconds", error=ConfigError)
 
 
 def _kind(value: object) -> str:

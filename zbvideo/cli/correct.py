@@ -18,6 +18,7 @@ from zbvideo.io.output import check_input
 from zbvideo.io.probe import is_still_image
 from zbvideo.io.stills import OUTPUT_FORMATS
 from zbvideo.jobspec import JobSpec
+from zbvideo.numbers import bounded_seconds
 
 __all__ = ["parse_time", "register", "run"]
 
@@ -66,29 +67,18 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     p.set_defaults(func=run)
 
 
-#: Largest time a flag accepts, seconds (about 31 700 years: past any clip, and far from
-#: overflowing a 64-bit pts at any time base the seek uses).
-MAX_TIME_S = 10**12
-
-
 def parse_time(text: str, flag: str) -> Fraction:
-    """Seconds as an exact Fraction (``2.5``, ``1001/30000``); from 0 to :data:`MAX_TIME_S`.
+    """Seconds as an exact Fraction (``2.5``, ``1001/30000``), 0 to ``numbers.MAX_TIME_S``.
+
+    The text is bounded before it is built (:func:`zbvideo.numbers.bounded_seconds`), so
+    ``1e100000000`` is refused at once instead of building a 10**100000000.
 
     Raises
     ------
     InvalidArgumentError
         Not a number (``nan``, ``inf`` and words included), negative, or too large.
     """
-    try:
-        t = Fraction(text)
-    except (ValueError, ZeroDivisionError):
-        raise InvalidArgumentError(f"{flag} {text!r} is not a number of seconds") from None
-    if t < 0:
-        raise InvalidArgumentError(f"{flag} {text} is negative: give seconds from the start")
-    if t > MAX_TIME_S:
-        raise InvalidArgumentError(f"{flag} {text} is too large: give seconds from the start "
-                                   f"(at most {MAX_TIME_S:g})")
-    return t
+    return bounded_seconds(text, flag)
 
 
 def _preview(args: argparse.Namespace, job: JobSpec) -> int:
