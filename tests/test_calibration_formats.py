@@ -272,5 +272,6 @@ def test_yaml_aliases_are_refused(tmp_path: Path) -> None:
                f"*a{i - 1}, *a{i - 1}, *a{i - 1}]" for i in range(1, 9)]
     path.write_text("\n".join(levels) + "\nimage_width: 640\nimage_height: 480\n"
                     "camera_matrix: *a8\ndistortion_coefficients: [0, 0, 0, 0, 0]\n")
-    with pytest.raises((InputFileError, GeometryError), match=r"camera_matrix|not a readable"):
+    with pytest.raises(InputFileError, match=r"bomb\.yaml: YAML aliases \(\*name\) are not "
+                                             r"accepted in a lens file \(line 2\)"):
         load_calibration(path)

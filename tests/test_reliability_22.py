@@ -391,3 +391,50 @@ def test_bounded_fraction_reads_exact_numbers() -> None:
     for bad in ("1.0000000000001e12", "1e13", "nan", "", "1e", "e5", ".", "--1"):
         with pytest.raises(ValueError, match="--time"):
             bounded_seconds(bad, "--time")
+
+
+# -- 7, 15: lens files ----------------------------------------------------------------------------
+_KALIBR = ("cam0:\n  camera_model: pinhole\n  distortion_model: radtan\n"
+           "  intrinsics: [300, 300, 32, 24]\n  resolution: [64, 48]\n"
+           "  distortion_coeffs: [{k}]\n")
+_OCAM = ("#polynomial coefficients for the DIRECT mapping function\n{count} -100 0 0.001\n"
+         "#polynomial coefficients for the inverse mapping function\n3 100 10 1\n"
+         "#center\n24 32\n#affine\n1 0 0\n#image size\n48 64\n")
+
+
+@pytest.mark.parametrize(("name", "text", "words"), [
+    ("k1.yaml", _KALIBR.format(k="1e300, 0, 0, 0"),
+     ["'cam0.distortion_coeffs'[0] = 1e+300", "beyond"]),
+    ("ocam.txt", _OCAM.format(count="1e400"), ["direct polynomial", "count inf", "0 to 32"]),
+    ("ocam2.txt", _OCAM.format(count="99999"), ["direct polynomial", "count 99999"]),
+    ("alias.yaml", "a: &x [1, 2]\ncamera_matrix: *x\n",
+     ["YAML aliases (*name) are not accepted", "line 2"]),
+    ("null.yaml", "cam0: null\n", ["'cam0' is empty (null)"]),
+    ("nocam.yaml", "T_cn_cnm1: [1, 2]\ncam_overlaps: []\n", ["camchain without a camera"]),
+    ("top.yaml", "intrinsics: [300, 300, 32, 24]\nresolution: [64, 48]\n",
+     ["at the top level", "cam0"]),
+    ("fx.yaml", "camera_matrix: [" + "1" + "0" * 100 + ", 0, 32, 0, 300, 24, 0, 0, 1]\n"
+     "distortion_coefficients: [0, 0, 0, 0, 0]\nimage_width: 64\nimage_height: 48\n",
+     ["'camera_matrix' fx = 1e+100", "focal length"]),
+])
+def test_bad_lens_files_name_file_key_and_cause(clip: Path, name: str, text: str,
+                                                words: list[str]) -> None:
+    (clip.parent / name).write_text(text)
+    r = _run("correct", clip.name, "-o", "out.mp4", "--lens", name, cwd=clip.parent)
+    _one_line(r, name, *words)
+    assert not (clip.parent / "out.mp4").exists()
+
+
+def test_a_lens_file_of_many_coefficients_is_refused_at_once(clip: Path) -> None:
+    """3 million coefficients took 122 s and 2.4 GB; 200 000 (1 MB) still 11 s."""
+    lens = clip.parent / "big.yaml"
+    lens.write_text(_KALIBR.format(k=", ".join(["0.1"] * 200_000)))
+    t0 = time.monotonic()
+    r = _run("correct", clip.name, "-o", "out.mp4", "--lens", lens.name, cwd=clip.parent)
+    assert time.monotonic() - t0 < 8
+    _one_line(r, "big.yaml", "200", "numbers", "right file")
+    lens.write_text(_KALIBR.format(k=", ".join(["0.1"] * 3_000_000)))  # 15 MB
+    t0 = time.monotonic()
+    r = _run("correct", clip.name, "-o", "out.mp4", "--lens", lens.name, cwd=clip.parent)
+    assert time.monotonic() - t0 < 8
+    _one_line(r, "big.yaml", "bytes", "right file")

@@ -290,7 +290,16 @@ class ViewTransform:
                 u2, _ = self.source_coords(rim_x, ys)
                 return bool(np.isfinite(u1).all() and np.isfinite(u2).all())
 
-            return fill_zoom(shown)
+            try:
+                return fill_zoom(shown)
+            except GeometryError as exc:
+                src = None if self.lens is None else self.lens.source
+                given = (f"the lens (focal length, distortion) of {src}" if src
+                         and src != "lens" else "the camera and lens values")
+                raise GeometryError(f"{exc.message}: with {given}, some output pixels show "
+                                    "no input pixel at any zoom; check them, or give "
+                                    "--framing corners or fit",
+                                    filename=src if src and src != "lens" else None) from None
         if self.framing is Framing.HFOV:
             return hfov_zoom(self.camera, self._forward_plane)
         return fit_zoom(self.camera, self._forward_plane)

@@ -52,7 +52,7 @@ import numpy as np
 import yaml
 
 from zbvideo.configfile import MAX_CONFIG_INT, parse_json, read_config_text
-from zbvideo.errors import ConfigError, GeometryError, InputFileError
+from zbvideo.errors import ConfigError, GeometryError, InputFileError, ZbVideoError
 from zbvideo.geometry.lens import (
     Calibration,
     Lens,
@@ -64,9 +64,31 @@ from zbvideo.geometry.lens import (
 )
 from zbvideo.io.output import check_input
 
-__all__ = ["calibration_file", "load_calibration"]
+__all__ = ["MAX_COEFFICIENT", "MAX_FOCAL_SIDES", "MAX_LENS_BYTES", "MAX_LENS_NUMBERS",
+           "MAX_OCAM_TERMS", "calibration_file", "load_calibration"]
 
 _DIST_KEYS = ("distortion_coefficients", "dist_coeffs", "distortion_coeffs")
+
+#: Largest lens file read, bytes: a calibration is a few kilobytes (Gyroflow's profiles, the
+#: largest, about 20 KB); YAML and OCamCalib text are parsed in Python, whose work grows with
+#: the size (a 12 MB camchain of 3 million coefficients took two minutes and 2.4 GB).
+MAX_LENS_BYTES = 1 << 20
+
+#: Most numbers a lens file may hold (the largest Gyroflow profile has about 1100), counted
+#: before the file is parsed.
+MAX_LENS_NUMBERS = 20_000
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+#: Largest magnitude of a distortion coefficient or polynomial term (real ones are below
+#: 1e3; OCamCalib's a0 is minus the focal length in pixels).
+MAX_COEFFICIENT = 1e8
+
+#: Most terms of an OCamCalib polynomial (OCamCalib fits up to degree 12 or so).
+MAX_OCAM_TERMS = 32
+
+#: Largest focal length a calibration may state, in multiples of its picture's larger side
+#: (1e4: a field of view of 0.006°, far narrower than any lens).
+MAX_FOCAL_SIDES = 1e4
 
 
 def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> Calibration:
@@ -99,9 +121,14 @@ def load_calibration(path: str | os.PathLike[str], model: str | None = None) -> 
     p = check_input(path)
     override = model_class(model) if model is not None else None
     # Regular files only, bounded in size, UTF-8 (a BOM is fine): ConfigError naming the file.
-    text = read_config_text(p, "lens file").removeprefix("\ufeff")
+    text = read_config_text(p, "lens file", MAX_LENS_BYTES).removeprefix("\ufeff")
+    numbers = sum(1 for _ in _NUMBER.finditer(text))  # before any parser's work
+    if numbers > MAX_LENS_NUMBERS:
+        raise InputFileError(f"holds {numbers} numbers; a lens calibration holds a few "
+                             f"hundred (at most {MAX_LENS_NUMBERS} are read): is it the right "
+                             "file?", filename=p)
     head = text.lstrip()[:1]
-    doc = _plain_yaml(text) if head not in ("{", "<", "%") else None
+    doc = _plain_yaml(p, text) if head not in ("{", "<", "%") else None
     if isinstance(doc, dict) and _is_kalibr(doc):
         return _kalibr(p, doc, camera or "cam0", override)
     if camera is not None:
@@ -208,7 +235,8 @@ def _gyroflow(p: Path, doc: dict[str, Any], override: type[LensModel] | None) ->
             raise InputFileError(f"Gyroflow profile without '{key}.{k}'", filename=p)
     kmat = _matrix(p, f"{key}.camera_matrix", params["camera_matrix"], (3, 3))
     dist = _vector(p, f"{key}.distortion_coeffs", params["distortion_coeffs"])
-    lens = _lens(p, override or found, width, height, kmat, dist)
+    lens = _lens(p, override or found, width, height, kmat, dist,
+                 f"{key}.distortion_coeffs", f"{key}.camera_matrix")
     crops: list[tuple[int, int, float]] = []
     settings = doc.get("compatible_settings") or []
     if not isinstance(settings, list):
@@ -321,7 +349,7 @@ def _opencv(p: Path, root: _JsonNode | _CvNode, override: type[LensModel] | None
     if name is not None and override is not None:
         _agree(p, "distortion_model", name, _opencv_model(p, name, dist.size), override)
     model = override or _opencv_model(p, name, dist.size)
-    return Calibration(_lens(p, model, size[0], size[1], kmat, dist))
+    return Calibration(_lens(p, model, size[0], size[1], kmat, dist, dist_key))
 
 
 def _opencv_model(p: Path, name: Any, count: int) -> type[LensModel]:
@@ -422,9 +450,44 @@ def _vector(p: Path, key: str, value: Any) -> np.ndarray:
     return arr
 
 
+def _coefficients(p: Path, key: str, values: np.ndarray) -> None:
+    """Refuse coefficients beyond :data:`MAX_COEFFICIENT` (no real lens has them)."""
+    big = np.flatnonzero(np.abs(values) > MAX_COEFFICIENT)
+    if big.size:
+        raise GeometryError(f"'{key}'[{big[0]}] = {values[big[0]]:g} is beyond ±"
+                            f"{MAX_COEFFICIENT:g}: no lens has such a coefficient; fix the "
+                            "calibration", filename=p, key=key)
+
+
+def _parse_model(p: Path, model: type[LensModel], values: list[float], key: str) -> LensModel:
+    """``model.parse(values)``, a numerical failure of its checks named as the file's."""
+    try:
+        return model.parse(values, str(p))
+    except ZbVideoError:
+        raise
+    except (ValueError, ArithmeticError, RuntimeError) as exc:  # scipy's solvers, overflow
+        raise GeometryError(f"the {model.name} model of '{key}' cannot be evaluated ("
+                            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}); "
+                            "fix the calibration", filename=p, key=key) from None
+
+
 def _lens(p: Path, model: type[LensModel], width: int, height: int, kmat: np.ndarray,
-          dist: np.ndarray) -> Lens:
-    lens_model = model.parse((float(c) for c in dist), str(p))
+          dist: np.ndarray, key: str = "distortion_coefficients",
+          kkey: str = "camera_matrix") -> Lens:
+    _coefficients(p, key, dist)
+    top = MAX_FOCAL_SIDES * max(width, height)
+    for name, v in (("fx", kmat[0, 0]), ("fy", kmat[1, 1])):
+        if not 0 < v <= top:
+            raise GeometryError(f"'{kkey}' {name} = {v:g} must be a focal length in pixels "
+                                f"above 0 and at most {top:g} ({MAX_FOCAL_SIDES:g} times the "
+                                f"{max(width, height)} px side the calibration was made at); "
+                                "fix the calibration", filename=p, key=kkey)
+    for name, v, side in (("cx", kmat[0, 2], width), ("cy", kmat[1, 2], height)):
+        if abs(v) > MAX_FOCAL_SIDES * side:
+            raise GeometryError(f"'{kkey}' {name} = {v:g} is far outside the {width}x{height} "
+                                "picture the calibration was made at; fix the calibration",
+                                filename=p, key=kkey)
+    lens_model = _parse_model(p, model, [float(c) for c in dist], key)
     f0 = getattr(lens_model, "f0", None)  # the ocam model fixes its focal length: -a0
     if f0 is not None and not (math.isclose(kmat[0, 0], f0, rel_tol=1e-9)
                                and math.isclose(kmat[1, 1], f0, rel_tol=1e-9)):
@@ -455,7 +518,9 @@ class _Loader(yaml.SafeLoader):
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
-            raise yaml.YAMLError("YAML aliases are not accepted in a lens file")
+            err = _AliasError("YAML aliases are not accepted in a lens file")
+            err.problem_mark = self.peek_event().start_mark  # type: ignore[attr-defined]
+            raise err
         return super().compose_node(parent, index)
 
 
@@ -465,10 +530,25 @@ _Loader.add_implicit_resolver(
     list("-+0123456789"))
 
 
-def _plain_yaml(text: str) -> Any:
-    """The document of plain YAML text, or None if it is not (OpenCV's dialect, XML ...)."""
+class _AliasError(yaml.YAMLError):
+    """A YAML alias (``*name``) in a lens file."""
+
+
+def _plain_yaml(p: Path, text: str) -> Any:
+    """The document of plain YAML text, or None if it is not (OpenCV's dialect, XML ...).
+
+    Raises
+    ------
+    InputFileError
+        The YAML holds an alias (refused, not read another way), naming the line.
+    """
     try:
         return yaml.load(text, Loader=_Loader)  # a SafeLoader: plain data only
+    except _AliasError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        line = f" (line {mark.line + 1})" if mark is not None else ""
+        raise InputFileError(f"YAML aliases (*name) are not accepted in a lens file{line}: "
+                             "write the values out in full", filename=p) from None
     except (yaml.YAMLError, ValueError, RecursionError):
         return None
 
@@ -491,9 +571,18 @@ def calibration_file(path: str | os.PathLike[str]) -> str:
     return os.fspath(_split_camera(path)[0])
 
 
+#: Keys of a Kalibr camera entry (a camchain holds them under ``cam0``, ``cam1`` ...).
+_KALIBR_CAMERA_KEYS = ("camera_model", "intrinsics", "distortion_model", "distortion_coeffs",
+                       "resolution")
+#: Keys of a Kalibr camchain besides its cameras.
+_KALIBR_CHAIN_KEYS = ("T_cn_cnm1", "T_cam_imu", "cam_overlaps", "rostopic", "timeshift_cam_imu")
+
+
 def _is_kalibr(doc: dict[Any, Any]) -> bool:
-    return any(isinstance(k, str) and _CAMERA.match(k) and isinstance(v, dict)
-               and ("camera_model" in v or "intrinsics" in v) for k, v in doc.items())
+    """A camchain: a ``camN`` key (whatever it holds), or Kalibr's own keys."""
+    return any(isinstance(k, str) and (_CAMERA.match(k) or k in _KALIBR_CHAIN_KEYS
+                                       or k in _KALIBR_CAMERA_KEYS) for k in doc) \
+        and "camera_matrix" not in doc
 
 
 #: Kalibr's (camera_model, distortion_model) pairs zbvideo reads: model name, intrinsics count.
@@ -512,7 +601,19 @@ def _kalibr(p: Path, doc: dict[Any, Any], camera: str,
             override: type[LensModel] | None) -> Calibration:
     """One camera of a Kalibr camchain."""
     cams = sorted(k for k in doc if isinstance(k, str) and _CAMERA.match(k))
+    if not cams:
+        top = [k for k in _KALIBR_CAMERA_KEYS if k in doc]
+        if top:
+            raise InputFileError(f"Kalibr camera keys ({', '.join(top)}) at the top level: a "
+                                 "camchain holds each camera under cam0:, cam1: ...; indent "
+                                 "them under cam0:", filename=p)
+        raise InputFileError("Kalibr camchain without a camera (no cam0:, cam1: ...): give "
+                             "the camchain that Kalibr wrote with the cameras", filename=p)
     cam = doc.get(camera)
+    if camera in doc and not isinstance(cam, dict):
+        what = "empty (null)" if cam is None else f"{type(cam).__name__}, not a table"
+        raise InputFileError(f"Kalibr camchain's '{camera}' is {what}: it must hold "
+                             "camera_model, intrinsics, resolution ...", filename=p, key=camera)
     if not isinstance(cam, dict):
         raise InputFileError(f"Kalibr camchain has no camera {camera!r} (it has "
                              f"{', '.join(cams)}): pick one with FILE#camN", filename=p)
@@ -557,7 +658,8 @@ def _kalibr(p: Path, doc: dict[Any, Any], camera: str,
         dist = np.array([xi / (1.0 + xi), 1.0])
         fx, fy = fx / (1.0 + xi), fy / (1.0 + xi)
     kmat = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
-    return Calibration(_lens(p, found, width, height, kmat, dist))
+    dkey = where + ("distortion_coeffs" if cmodel == "pinhole" else "intrinsics")
+    return Calibration(_lens(p, found, width, height, kmat, dist, dkey, where + "intrinsics"))
 
 
 # -- OCamCalib ------------------------------------------------------------------------------------
@@ -588,8 +690,14 @@ def _ocam(p: Path, text: str, override: type[LensModel] | None) -> Calibration:
                              filename=p)
     pol_line, inv_line, centre, affine, size = rows[:5]
     for key, line in (("direct polynomial", pol_line), ("inverse polynomial", inv_line)):
-        if not line or line[0] != int(line[0]) or int(line[0]) != len(line) - 1:
-            raise InputFileError(f"OCamCalib {key}: the count {line[:1]} does not match the "
+        if not line:
+            raise InputFileError(f"OCamCalib {key}: the line is empty", filename=p)
+        count = line[0]
+        if not (math.isfinite(count) and 0 <= count <= MAX_OCAM_TERMS and count == int(count)):
+            raise InputFileError(f"OCamCalib {key}: the count {count:g} is not a whole number "
+                                 f"of terms from 0 to {MAX_OCAM_TERMS}", filename=p, key=key)
+        if int(count) != len(line) - 1:
+            raise InputFileError(f"OCamCalib {key}: the count {count:g} does not match the "
                                  f"{len(line) - 1} coefficients that follow", filename=p)
     for key, line, n in (("centre", centre, 2), ("affine parameters", affine, 3),
                          ("image size", size, 2)):
@@ -599,9 +707,11 @@ def _ocam(p: Path, text: str, override: type[LensModel] | None) -> Calibration:
     pol = pol_line[1:]
     if not all(math.isfinite(v) for v in (*pol, *centre, *affine)):
         raise GeometryError("OCamCalib file holds NaN or infinite values", filename=p)
+    _coefficients(p, "direct polynomial", np.asarray(pol))
+    _coefficients(p, "affine parameters", np.asarray(affine))
     height = _int(p, "image size (height)", size[0])
     width = _int(p, "image size (width)", size[1])
-    model = found.parse([*affine, *pol], str(p))
+    model = _parse_model(p, found, [*affine, *pol], "direct polynomial")
     f0 = float(model.f0)  # type: ignore[attr-defined]
     # Row and column of the centre (0-based, OCamCalib's C convention) → x = column, y = row.
     return Calibration(Lens(model, width, height, f0, f0, float(centre[1]), float(centre[0]),
