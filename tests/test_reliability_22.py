@@ -7,6 +7,7 @@ nothing under the target name and the input untouched.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -438,3 +439,55 @@ def test_a_lens_file_of_many_coefficients_is_refused_at_once(clip: Path) -> None
     r = _run("correct", clip.name, "-o", "out.mp4", "--lens", lens.name, cwd=clip.parent)
     assert time.monotonic() - t0 < 8
     _one_line(r, "big.yaml", "bytes", "right file")
+
+
+# -- 8: a Dask cluster dying mid-batch ------------------------------------------------------------
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_a_dask_cluster_dying_mid_batch_leaves_only_zbvideo_lines(tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    py = [sys.executable, "-m"]
+    sched = subprocess.Popen([*py, "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                              "--port", str(port), "--no-dashboard"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+    worker = subprocess.Popen([*py, "distributed.cli.dask_worker", address, "--nworkers", "1",
+                               "--nthreads", "1", "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    try:
+        (tmp_path / "in").mkdir()
+        for i in range(3):
+            make_clip(tmp_path / "in" / f"c{i}.mp4", n_frames=150, size=(320, 240))
+        (tmp_path / "jobs.toml").write_text('output_dir = "out"\n[[job]]\ninput = "in/*.mp4"\n'
+                                            'hfov = 100\ncodec = "ffv1"\n')
+        batch = subprocess.Popen([*ZBVIDEO, "batch", "jobs.toml", "--scheduler", address],
+                                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                 text=True)
+        deadline = time.monotonic() + 90
+        out = tmp_path / "out"
+        while not (out.is_dir() and any(output_mod.TEMP_MARKER in p.name
+                                        for p in out.iterdir())):
+            assert batch.poll() is None, batch.communicate()
+            assert time.monotonic() < deadline, "no task started on the cluster"
+            time.sleep(0.05)
+        os.killpg(sched.pid, signal.SIGKILL)
+        os.killpg(worker.pid, signal.SIGKILL)
+        stdout, stderr = batch.communicate(timeout=120)
+    finally:
+        for proc in (sched, worker):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert batch.returncode in (1, 2), (batch.returncode, stdout, stderr)
+    assert "Traceback" not in stderr, stderr
+    lines = stderr.splitlines()
+    assert lines and all(line.startswith("zbvideo: ") for line in lines), stderr

@@ -289,6 +289,35 @@ def dask_security(address: str, ca_file: str | None = None, cert: str | None = N
     return sec
 
 
+#: Loggers of Dask and the event loop it runs on: while a batch talks to a cluster they are
+#: kept quiet, so that a cluster dying mid-batch shows only zbvideo's own lines (the failed
+#: inputs and the summary), not ``distributed``'s tracebacks (CommClosedError, CancelledError).
+_DASK_LOGGERS = ("distributed", "tornado", "asyncio", "bokeh")
+
+
+@contextlib.contextmanager
+def quiet_dask_loggers() -> Iterator[None]:
+    """Silence :data:`_DASK_LOGGERS` (levels and propagation restored afterwards)."""
+    import logging
+
+    saved = []
+    names = set(_DASK_LOGGERS) | {n for n in logging.root.manager.loggerDict
+                                  if n.split(".", 1)[0] in _DASK_LOGGERS}
+    for name in sorted(names):  # children too: distributed sets some children's levels
+        log = logging.getLogger(name)
+        saved.append((log, log.level, log.propagate, log.disabled))
+        log.setLevel(logging.CRITICAL + 1)
+        log.propagate = False
+        log.disabled = True
+    try:
+        yield
+    finally:
+        for log, level, propagate, disabled in saved:
+            log.setLevel(level)
+            log.propagate = propagate
+            log.disabled = disabled
+
+
 class DaskExecutor:
     """Tasks on a Dask distributed cluster (``pip install zbvideo[dask]``).
 
@@ -313,12 +342,20 @@ class DaskExecutor:
         except ImportError:
             raise InvalidArgumentError(
                 "--scheduler needs dask.distributed: pip install 'zbvideo[dask]'") from None
+        self._quiet = contextlib.ExitStack()
+        # For the executor's life (the command's, for zbvideo batch): the client's own
+        # clean-up at exit logs too. See _DASK_LOGGERS.
+        self._quiet.enter_context(quiet_dask_loggers())
         try:
             self.client = Client(address, timeout="10s", security=security)
         except (OSError, TimeoutError, ValueError) as exc:
+            self._quiet.close()
             raise InvalidArgumentError(
                 f"cannot reach the Dask scheduler at {address} ({exc}); start one with "
                 "'dask scheduler' and workers with 'dask worker ADDRESS'") from None
+        except BaseException:
+            self._quiet.close()
+            raise
         self.address = address
 
     def run(self, tasks: Sequence[Task]) -> Iterator[tuple[Task, dict[str, Any]]]:
@@ -344,4 +381,5 @@ class DaskExecutor:
             # from here; see run_batch's report).
             with contextlib.suppress(Exception):
                 self.client.cancel([f for f in futures if not f.done()])
-            self.client.close()
+            with contextlib.suppress(Exception):  # a dead cluster: nothing left to close
+                self.client.close()
