@@ -491,3 +491,28 @@ def test_a_dask_cluster_dying_mid_batch_leaves_only_zbvideo_lines(tmp_path: Path
     assert "Traceback" not in stderr, stderr
     lines = stderr.splitlines()
     assert lines and all(line.startswith("zbvideo: ") for line in lines), stderr
+
+
+# -- 16: the negative-start warning says what is true of each container --------------------------
+def test_the_negative_start_reason_is_true_of_each_container() -> None:
+    from zbvideo.io.encode import _negative_start_reason
+
+    mkv = _negative_start_reason("matroska")
+    assert "cannot show" not in mkv  # a Matroska input showing -0.5 s contradicted that
+    assert "unsigned" in mkv and "muxer" in mkv
+    assert "edit list" in _negative_start_reason("mov,mp4,m4a,3gp,3g2,mj2")
+    assert "from 0 s" in _negative_start_reason("nut")
+
+
+def test_a_matroska_input_before_0_warns_with_the_true_reason(tmp_path: Path) -> None:
+    from test_start_and_aspect import _negative_clip
+
+    src = tmp_path / "neg.mkv"
+    _negative_clip(src, audio_ms=None)
+    r = _run("correct", src.name, "-o", "out.mkv", "--hfov", "100", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    warned = [line for line in r.stderr.splitlines() if "starts at -0.500 s" in line]
+    assert len(warned) == 1, r.stderr
+    assert "Matroska cluster times are unsigned" in warned[0]
+    assert "cannot show anything before 0 s" not in warned[0]
+    assert "moved 0.500 s later" in warned[0]

@@ -557,6 +557,16 @@ def start_shift(source: VideoSource, first_pts: int | None,
                        if st.time_base})
 
 
+def _negative_start_reason(muxer: str) -> str:
+    """Why an output of ``muxer`` starts at 0 s (said when an input starts before 0 s)."""
+    if "matroska" in muxer or "webm" in muxer:
+        return ("Matroska cluster times are unsigned, and FFmpeg's Matroska muxer moves "
+                "times below 0 s up to 0 s itself")
+    if any(n in muxer for n in ("mp4", "mov")):
+        return f"in a {muxer} output the edit list would hide every frame before 0 s"
+    return f"the {muxer} output is written from 0 s"
+
+
 class VideoOutput:
     """An open output file: the container, its video stream and the copied streams.
 
@@ -785,10 +795,10 @@ def _try_open(tmp: Path, target: Path | None, s: VideoSource, first: Any, enc: E
         shift = start_shift(s, first.pts, [st for st in copies if st.index in cmap])
         if shift is not None:
             warnings.append(
-                f"{s.path}: the input starts at {float(-shift.seconds):.3f} s; a "
-                f"{out.format.name} output cannot show anything before 0 s, so every stream "
-                f"is moved {float(shift.seconds):.3f} s later (all frames kept, streams in "
-                "sync, as ffmpeg does)")
+                f"{s.path}: the input starts at {float(-shift.seconds):.3f} s; "
+                f"{_negative_start_reason(out.format.name)}, so every stream is moved "
+                f"{float(shift.seconds):.3f} s later (all frames kept, streams in sync, as "
+                "ffmpeg does)")
         by_index = {r.index: r for r in report}
         for st in s.container.streams:
             if st.index == s.stream.index:
