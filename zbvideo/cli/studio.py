@@ -71,6 +71,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--port {args.port} is not a port number (0 to 65535)")
     if args.overwrite and args.save is None:
         raise InvalidArgumentError("--overwrite is for --save: give --save FILE.toml too")
+    if args.save is not None:
+        from zbvideo.io.output import check_name_length
+
+        check_name_length(args.save, "--save")
     session = open_studio(args.input, settings_from_args(args), save=args.save,
                           overwrite=args.overwrite, flags=_flags(args))
     try:
