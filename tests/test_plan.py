@@ -341,18 +341,18 @@ def test_batch_job_and_preset_accept_lambda_auto(tmp_path: Path, run_cli) -> Non
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
-def test_plan_through_a_lens() -> None:
-    """With a lens the frames are analysed in the rectilinear picture; evidence points are
-    given in the lens's own (source) pixels."""
+def lens_picture() -> tuple[np.ndarray, Correction]:
+    """The first layout seen through the GoPro HERO9 Wide lens (640×360): rendered
+    rectilinear, then mapped through the lens (the inverse of the rectilinear remap the
+    plan makes); and the correction with that lens."""
+    import cv2
+
     from zbvideo.io.calibration import load_calibration
+    from zbvideo.plan.views import make_views
 
     cal = load_calibration(Path(__file__).parent / "fixtures" / "lenses"
                            / "GoPro_HERO9_Black_Wide_16by9.json")
     lens = cal.lens_for(640, 360)
-    # A lens picture of the layout: render rectilinear, then map it through the lens
-    # (the inverse of the rectilinear remap the plan makes).
-    from zbvideo.plan.views import make_views
-
     corr = Correction(lens=cal)
     plane = make_views(corr, 640, 360, 640, 360).plane
     hfov = 2 * math.degrees(math.atan(plane.cam.width / 2 / plane.cam.fx))
@@ -361,11 +361,15 @@ def test_plan_through_a_lens() -> None:
     v = np.arange(360.0)[:, None].repeat(640, 1)
     theta, c, s = lens.unproject(u, v)
     r = np.tan(theta)
-    import cv2
-
     mx = (plane.cam.cx + plane.cam.fx * r * c).astype(np.float32)
     my = (plane.cam.cy + plane.cam.fy * r * s).astype(np.float32)
-    img = cv2.remap(np.ascontiguousarray(rect), mx, my, cv2.INTER_LINEAR)
+    return cv2.remap(np.ascontiguousarray(rect), mx, my, cv2.INTER_LINEAR), corr
+
+
+def test_plan_through_a_lens() -> None:
+    """With a lens the frames are analysed in the rectilinear picture; evidence points are
+    given in the lens's own (source) pixels."""
+    img, corr = lens_picture()
     res = plan_image(img, corr)
     ev = res.evidence.frames[0]
     assert len(ev.segments) >= 4 and len(ev.objects) >= 1

@@ -131,34 +131,12 @@ def test_opencv_doc_pictures_are_used_in_ci() -> None:
     assert (OPENCV_DATA / "building.jpg").exists()
 
 
-def _fisheye_render() -> tuple[object, Correction]:
-    """The striped room rendered rectilinear, then mapped through the HERO9 Wide lens."""
-    import cv2
-    from test_plan import LAYOUTS, _scene
-
-    from zbvideo.io.calibration import load_calibration
-    from zbvideo.plan.views import make_views
-
-    cal = load_calibration(REPO / "tests" / "fixtures" / "lenses"
-                           / "GoPro_HERO9_Black_Wide_16by9.json")
-    lens = cal.lens_for(640, 360)
-    corr = Correction(lens=cal)
-    plane = make_views(corr, 640, 360, 640, 360).plane
-    hfov = 2 * np.degrees(np.arctan(plane.cam.width / 2 / plane.cam.fx))
-    rect = _scene(LAYOUTS[0]).render(640, 360, min(hfov, 170.0), ss=1).image[:, :, ::-1]
-    u = np.arange(640.0)[None, :].repeat(360, 0)
-    v = np.arange(360.0)[:, None].repeat(640, 1)
-    theta, c, s = lens.unproject(u, v)
-    r = np.tan(theta)
-    mx = (plane.cam.cx + plane.cam.fx * r * c).astype(np.float32)
-    my = (plane.cam.cy + plane.cam.fy * r * s).astype(np.float32)
-    return cv2.remap(np.ascontiguousarray(rect), mx, my, cv2.INTER_LINEAR), corr
-
-
 def test_lens_hint_on_fisheye_without_its_lens() -> None:
     """A fisheye picture planned with --hfov alone warns once, naming the lens flags; with
     its lens, and on real photographs, no warning."""
-    img, corr = _fisheye_render()
+    from test_plan import lens_picture
+
+    img, corr = lens_picture()
     res = plan_image(img, Correction(camera=CameraSpec(hfov=116.0)))  # type: ignore[arg-type]
     assert len(res.evidence.warnings) == 1
     msg = res.evidence.warnings[0]
