@@ -75,7 +75,7 @@ class EvalPicture:
     ignore: list[Box] = field(default_factory=list)
 
 
-# -- geometry -------------------------------------------------------------------------------------
+# -- geometry --------------------------------------------------------------------------------
 @functools.lru_cache(maxsize=4)
 def _stereo(width: int, height: int, hfov: float) -> tuple[Camera, ViewTransform, object]:
     cam = Camera.from_hfov(width, height, hfov)
@@ -114,7 +114,7 @@ def _edge_points(quad: NDArray[np.float64], n: int = 24) -> tuple[NDArray, NDArr
     return pts[:, 0], pts[:, 1]
 
 
-# -- sources ----------------------------------------------------------------------------------------
+# -- sources ---------------------------------------------------------------------------------
 @functools.lru_cache(maxsize=1)
 def face_crops() -> tuple[NDArray[np.uint8], ...]:
     """The face crops (BGR uint8, square, the face filling it): scikit-image's 100
@@ -214,7 +214,7 @@ def face_pictures(count: int = 30, seed: int = 20, width: int = 640, height: int
                     break
             else:
                 continue
-            big = cv2.resize(crop, (int(math.ceil(box[2] * 2)),) * 2,
+            big = cv2.resize(crop, (math.ceil(box[2] * 2),) * 2,
                              interpolation=cv2.INTER_CUBIC)
             k = big.shape[0]
             src = np.float32([[-0.5, -0.5], [k - 0.5, -0.5], [k - 0.5, k - 0.5], [-0.5, k - 0.5]])
@@ -283,7 +283,7 @@ def real_pictures() -> list[EvalPicture]:
     return out
 
 
-# -- scoring ----------------------------------------------------------------------------------------
+# -- scoring ---------------------------------------------------------------------------------
 def iou(a: Box, b: Box) -> float:
     """Intersection over union of two ``(x, y, w, h)`` boxes."""
     ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
@@ -325,6 +325,7 @@ class Score:
     fp: int = 0
     fn: int = 0
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     pictures: int = 0
 
     @property
@@ -337,7 +338,14 @@ class Score:
 
     @property
     def ms(self) -> float:
+        """Wall-clock milliseconds per picture."""
         return 1000.0 * self.seconds / max(1, self.pictures)
+
+    @property
+    def cpu_ms(self) -> float:
+        """CPU milliseconds per picture (all threads; a loaded machine's wall clock
+        says little)."""
+        return 1000.0 * self.cpu_seconds / max(1, self.pictures)
 
 
 def evaluate(pictures: list[EvalPicture], kind: str) -> Score:
@@ -352,9 +360,10 @@ def evaluate(pictures: list[EvalPicture], kind: str) -> Score:
     for p in pictures:
         if kind not in p.kinds:
             continue
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         found = fn(p.image, p.valid)
         s.seconds += time.perf_counter() - t
+        s.cpu_seconds += time.process_time() - c
         s.pictures += 1
         tp, fp, fn_ = match([d.box for d in found], p.truth.get(kind, []), p.ignore)
         s.tp, s.fp, s.fn = s.tp + tp, s.fp + fp, s.fn + fn_

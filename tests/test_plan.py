@@ -279,7 +279,7 @@ def test_face_detector_fires_on_a_real_face() -> None:
     gray[:, 120:520] = photo[:360]
     found = faces(gray)
     assert len(found) == 1
-    x, y, w, h = found[0]
+    x, y, w, h = found[0].box
     # Her face: at (177..272, 66..161) of the 512 px photograph, scaled by 400/512.
     assert 120 + 138 < x + w / 2 < 120 + 212 and 52 < y + h / 2 < 126
 

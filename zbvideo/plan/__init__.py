@@ -221,20 +221,20 @@ def _detect(bgr: NDArray[np.uint8], plane: _Plane, index: int, time_s: float,
                                                  [float(px[1]), float(py[1])]],
             length_px=float(math.hypot(x2 - x1, y2 - y1) * plane.scale),
             phi_deg=[_phi(px[0], py[0]), _phi(px[1], py[1])]))
-    found: list[tuple[str, float, float, float]] = []
-    for x, y, w, h in detect.faces(gray):
-        found.append(("face", x + w / 2, y + h / 2, max(w, h) / 2))
-    for x, y, w, h in detect.people(gray) if people else []:
-        found.append(("person", x + w / 2, y + h / 2, max(w, h) / 2))
-    for x, y, r in detect.blobs(bgr):
-        if not any(math.hypot(x - a, y - b) < max(r, c) for _, a, b, c in found):
-            found.append(("blob", x, y, r))
-    for kind, x, y, r in found:
+    found: list[tuple[str, float, float, float, float]] = []
+    dets = detect.faces(bgr) + (detect.people(bgr) if people else [])
+    for d in dets:
+        found.append((d.kind, *d.centre, max(d.w, d.h) / 2, d.score))
+    for d in detect.blobs(bgr):
+        (x, y), r = d.centre, max(d.w, d.h) / 2
+        if not any(math.hypot(x - a, y - b) < max(r, c) for _, a, b, c, _ in found):
+            found.append(("blob", x, y, r, d.score))
+    for kind, x, y, r, score in found:
         px, py = plane.to_plane(np.array([x]), np.array([y]))
         src = plane.to_source(px, py)[0]
         ev.objects.append(SceneObject(kind, [round(float(src[0]), 2), round(float(src[1]), 2)],
                                       float(r * plane.scale), [float(px[0]), float(py[0])],
-                                      _phi(px[0], py[0])))
+                                      _phi(px[0], py[0]), round(float(score), 3)))
     return ev
 
 

@@ -184,6 +184,8 @@ FACE_CHECK_VOTES = (0, 6, 0)
 #: Neighbours a profile face needs (one cascade, no re-check, so more of them), and the
 #: widest picture it runs on (profiles from about 4 % of the width).
 PROFILE_NEIGHBOURS, PROFILE_WIDTH = 6, 640
+#: Roll (degrees) of the turned proposal passes and re-checks.
+FACE_ROLL = 15.0
 _FRONTAL = ("haarcascade_frontalface_default.xml", "haarcascade_frontalface_alt.xml",
             "haarcascade_frontalface_alt2.xml")
 #: Width the people detector runs at (pixels; smaller pictures as they are).
@@ -207,19 +209,21 @@ def _reduced(gray: NDArray[np.uint8], width: int) -> tuple[NDArray[np.uint8], fl
     return _resized(gray, width) if gray.shape[1] > width else (gray, 1.0)
 
 
-def _votes(gray: NDArray[np.uint8], box: tuple[float, float, float, float]
-           ) -> tuple[int, ...]:
-    """Raw windows of each frontal cascade on ``box`` brought to :data:`FACE_CHECK_SIZE`."""
+def _votes(gray: NDArray[np.uint8], box: tuple[float, float, float, float],
+           roll: float = 0.0) -> tuple[int, ...]:
+    """Raw windows of each frontal cascade on ``box`` brought to :data:`FACE_CHECK_SIZE`
+    and turned by ``roll`` degrees (counter-clockwise on screen) about its centre."""
     import cv2
 
-    x, y, w, _ = box
+    x, y, w, h = box
     k = FACE_CHECK_SIZE / w
-    pad = FACE_CHECK_PAD * w
-    size = round((w + 2 * pad) * k)
-    m = np.float32([[k, 0, -(x - pad) * k], [0, k, -(box[1] - pad) * k]])
+    size = round((1 + 2 * FACE_CHECK_PAD) * FACE_CHECK_SIZE)
+    m = cv2.getRotationMatrix2D((x + w / 2, y + h / 2), -roll, k)
+    m[:, 2] += (size - 1) / 2 - (m[:, :2] @ np.array([x + w / 2, y + h / 2]) + m[:, 2])
     crop = cv2.warpAffine(gray, m, (size, size), flags=cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_REPLICATE)
-    ref = (pad * k, pad * k, FACE_CHECK_SIZE, FACE_CHECK_SIZE)
+    c = (size - FACE_CHECK_SIZE) / 2
+    ref = (c, c, FACE_CHECK_SIZE, FACE_CHECK_SIZE)
     lo, hi = round(0.7 * FACE_CHECK_SIZE), round(1.4 * FACE_CHECK_SIZE)
     out = []
     for name in _FRONTAL:
@@ -229,21 +233,50 @@ def _votes(gray: NDArray[np.uint8], box: tuple[float, float, float, float]
     return tuple(out)
 
 
+def _proposals(gray: NDArray[np.uint8], width: int, roll: float
+               ) -> list[tuple[float, float, float, float]]:
+    """Frontal face candidates of ``gray`` resized to ``width`` and turned by ``roll``
+    degrees (faces rolled by ``roll`` come upright), as upright boxes of ``gray``
+    centred on the faces."""
+    import cv2
+
+    small, k = _resized(gray, width)
+    h, w = small.shape
+    rot = None
+    if roll:
+        rot = cv2.getRotationMatrix2D(((w - 1) / 2, (h - 1) / 2), -roll, 1.0)
+        small = cv2.warpAffine(small, rot, (w, h), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)
+        back = cv2.invertAffineTransform(rot)
+    out = []
+    for name, n in ((_FRONTAL[0], FACE_NEIGHBOURS), (_FRONTAL[2], FACE_ALT2_NEIGHBOURS)):
+        for bx, by, bw, bh in _cascade(name).detectMultiScale(small, 1.1, n, minSize=(24, 24)):
+            cx, cy = bx + bw / 2, by + bh / 2
+            if rot is not None:
+                cx, cy = back @ np.array([cx, cy, 1.0])
+            out.append(((float(cx) - float(bw) / 2) * k, (float(cy) - float(bh) / 2) * k,
+                        float(bw) * k, float(bh) * k))
+    return out
+
+
 def faces(image: NDArray[np.uint8], valid: NDArray[np.uint8] | None = None,
           min_fraction: float = FACE_MIN_FRACTION) -> list[Detection]:
-    """Faces: frontal ones (three Haar cascades) and profiles (both ways).
+    """Faces: frontal ones (three Haar cascades), upright or rolled, and profiles.
 
     Frontal faces in two steps. Candidates: the picture is resized so that a face of
     ``min_fraction`` of its width fills the cascades' 24 px window (:data:`FACE_WIDTH`
     for the default 3 %: a 640 px picture is enlarged 1.39×), with no contrast
     equalisation (equalising the whole picture loses faces), and the default and
     ``alt2`` frontal cascades propose boxes with few neighbours
-    (:data:`FACE_NEIGHBOURS`). Re-check: each candidate, with a margin, is brought to
-    :data:`FACE_CHECK_SIZE` and all three frontal cascades (default, alt, alt2) must put
+    (:data:`FACE_NEIGHBOURS`); faces rolled by about :data:`FACE_ROLL` degrees (upright
+    faces near a stereographic picture's corners are) are proposed on the picture
+    turned both ways, at half the width (from twice ``min_fraction``). Re-check: each
+    candidate, with a margin, is brought to :data:`FACE_CHECK_SIZE`, upright or turned
+    by ±:data:`FACE_ROLL`, and all three frontal cascades (default, alt, alt2) must put
     more raw windows on it than :data:`FACE_CHECK_VOTES` (a face is found at every
     scale and by each cascade; texture that looks like a face at one scale to one
     cascade seldom is). Profiles: the profile cascade, both ways, with
-    :data:`PROFILE_NEIGHBOURS`.
+    :data:`PROFILE_NEIGHBOURS`, at most :data:`PROFILE_WIDTH` wide.
 
     Parameters
     ----------
@@ -257,25 +290,27 @@ def faces(image: NDArray[np.uint8], valid: NDArray[np.uint8] | None = None,
     Returns
     -------
     list of Detection
-        ``kind = "face"``; ``score`` grows with the re-check's windows (frontal) or the
-        neighbours (profile).
+        ``kind = "face"``, an upright box centred on the face; ``score`` grows with the
+        re-check's windows (frontal) or the neighbours (profile).
     """
     gray = _gray(image)
     ok = _Valid(gray.shape, valid)
-    small, k = _resized(gray, max(48, round(24 / (0.9 * min_fraction))))
-    cands: list[tuple[float, float, float, float]] = []
-    for name, n in ((_FRONTAL[0], FACE_NEIGHBOURS), (_FRONTAL[2], FACE_ALT2_NEIGHBOURS)):
-        for r in _cascade(name).detectMultiScale(small, 1.1, n, minSize=(24, 24)):
-            cands.append(tuple(float(t) * k for t in r))
+    width = max(48, round(24 / (0.9 * min_fraction)))
+    cands = [(b, 0.0) for b in _proposals(gray, width, 0.0)]
+    for roll in (FACE_ROLL, -FACE_ROLL):
+        cands += [(b, roll) for b in _proposals(gray, max(48, width // 2), roll)]
     found: list[Detection] = []
     kept: list[tuple[float, float, float, float]] = []
-    for box in sorted(cands, key=lambda b: -b[2]):
+    for box, roll in sorted(cands, key=lambda c: -c[0][2]):
         if any(_iou(box, b) >= 0.5 for b in kept) or not ok.inside(*box):
             continue
         kept.append(box)
-        votes = _votes(gray, box)
-        if all(v > t for v, t in zip(votes, FACE_CHECK_VOTES, strict=True)):
-            found.append(Detection("face", *box, min(1.0, 0.5 + sum(votes) / 120)))
+        for r in dict.fromkeys((roll, 0.0, FACE_ROLL, -FACE_ROLL)):
+            votes = _votes(gray, box, r)
+            if all(v > t for v, t in zip(votes, FACE_CHECK_VOTES, strict=True)):
+                found.append(Detection("face", *box, min(1.0, 0.5 + sum(votes) / 120.0)))
+                break
+    frontal = list(found)
     prof, kp = _reduced(gray, PROFILE_WIDTH)
     w = prof.shape[1]
     for flip in (False, True):
@@ -284,9 +319,19 @@ def faces(image: NDArray[np.uint8], valid: NDArray[np.uint8] | None = None,
             img, 1.1, PROFILE_NEIGHBOURS, minSize=(24, 24))
         for (x, y, bw, bh), n in zip(rects, np.ravel(counts), strict=True):
             x0 = (w - x - bw) if flip else x
-            found.append(Detection("face", float(x0) * kp, float(y) * kp, float(bw) * kp,
-                                   float(bh) * kp, min(1.0, 0.4 + 0.3 * min(1.0, n / 20))))
+            d = Detection("face", float(x0) * kp, float(y) * kp, float(bw) * kp,
+                          float(bh) * kp, min(1.0, 0.4 + 0.3 * min(1.0, float(n) / 20)))
+            # A profile window on a frontal face found already (part of the same face).
+            if not any(_overlap_small(d.box, f.box) > 0.3 for f in frontal):
+                found.append(d)
     return [d for d in _nms(found) if ok.inside(*d.box)]
+
+
+def _overlap_small(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    """Intersection of two boxes over the smaller one's area."""
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    return ix * iy / max(1e-9, min(a[2] * a[3], b[2] * b[3]))
 
 
 @functools.lru_cache(maxsize=1)
@@ -370,8 +415,14 @@ def _ellipse_fit(mask: NDArray[np.uint8]) -> tuple[float, float, float, float, f
 
 
 def _split(mask: NDArray[np.uint8]) -> list[NDArray[np.uint8]]:
-    """A region cut where it narrows: the cores of its distance transform (over half its
-    largest depth) grown back over it by a watershed. One part if it has one core."""
+    """A region cut where it narrows, such as two touching discs.
+
+    The cores of its distance transform (deeper than half its largest depth) are the
+    parts' seeds; each seed ``i`` stands for a disc of centre ``c_i`` (its deepest
+    point) and radius ``r_i`` (that depth), and each pixel ``p`` of the region goes to
+    the seed of least ``|p - c_i| - r_i`` (for touching discs: the line through their
+    contact). One part if there is one core.
+    """
     import cv2
 
     dist = cv2.distanceTransform(mask, cv2.DIST_L2, 5)
@@ -381,12 +432,19 @@ def _split(mask: NDArray[np.uint8]) -> list[NDArray[np.uint8]]:
     n, cores = cv2.connectedComponents((dist > 0.5 * top).astype(np.uint8))
     if n <= 2:
         return [mask]
-    markers = cores.astype(np.int32)
-    markers[mask == 0] = -1
-    markers[(mask > 0) & (cores == 0)] = 0
-    relief = cv2.normalize(-dist, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
-    cv2.watershed(cv2.cvtColor(relief, cv2.COLOR_GRAY2BGR), markers)
-    return [(markers == i).astype(np.uint8) for i in range(1, n)]
+    ys, xs = np.nonzero(mask)
+    cost = np.empty((n - 1, xs.size))
+    for i in range(1, n):
+        d = np.where(cores == i, dist, 0.0)
+        cy, cx = np.unravel_index(int(np.argmax(d)), d.shape)
+        cost[i - 1] = np.hypot(xs - cx, ys - cy) - d[cy, cx]
+    owner = np.argmin(cost, axis=0)
+    parts = []
+    for i in range(n - 1):
+        part = np.zeros_like(mask)
+        part[ys[owner == i], xs[owner == i]] = 1
+        parts.append(part)
+    return parts
 
 
 def _fill(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
@@ -399,13 +457,14 @@ def _fill(mask: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return out
 
 
-def _objects(mask: NDArray[np.uint8], ox: int, oy: int, split: bool = True
-             ) -> list[tuple[float, float, float, float, float]]:
-    """Compact objects of one region mask (offset ``ox, oy``) as ``(x, y, w, h, fit)``."""
+def _objects(mask: NDArray[np.uint8], ox: int, oy: int, min_area: float,
+             split: bool = True) -> list[tuple[float, float, float, float, float]]:
+    """Compact objects of one region mask (offset ``ox, oy``) as ``(x, y, w, h, fit)``
+    (regions and parts of at least ``min_area`` pixels)."""
     import cv2
 
     fit = _ellipse_fit(mask)
-    if fit is None:
+    if fit is None or fit[4] < min_area:
         return []
     if fit[2] <= BLOB_MAX_ASPECT and fit[3] >= BLOB_MIN_FIT:
         x, y, w, h = cv2.boundingRect(mask)
@@ -415,7 +474,7 @@ def _objects(mask: NDArray[np.uint8], ox: int, oy: int, split: bool = True
     out = []
     for part in _split(mask):
         if part is not mask:
-            out.extend(_objects(part, ox, oy, split=False))
+            out.extend(_objects(part, ox, oy, min_area, split=False))
     return out
 
 
@@ -451,7 +510,9 @@ def blobs(image: NDArray[np.uint8], valid: NDArray[np.uint8] | None = None
     gray = _gray(image)
     chans = [gray] if image.ndim == 2 else [gray, cv2.cvtColor(image, cv2.COLOR_BGR2HSV)[:, :, 1]]
     ok = _Valid(gray.shape, valid)
-    det = _mser(int(gray.shape[0] * gray.shape[1]))
+    area = int(gray.shape[0] * gray.shape[1])
+    det = _mser(area)
+    min_area = max(30.0, BLOB_MIN_AREA * area)
     cands: list[Detection] = []
     for ch in chans:
         regions, _ = det.detectRegions(ch)
@@ -461,7 +522,7 @@ def blobs(image: NDArray[np.uint8], valid: NDArray[np.uint8] | None = None
                 continue
             mask = np.zeros((h + 2, w + 2), np.uint8)
             mask[pts[:, 1] - y + 1, pts[:, 0] - x + 1] = 1
-            for bx, by, bw, bh, fit in _objects(_fill(mask), x - 1, y - 1):
+            for bx, by, bw, bh, fit in _objects(_fill(mask), x - 1, y - 1, min_area):
                 score = min(1.0, max(0.0, (fit - BLOB_MIN_FIT) / (1.0 - BLOB_MIN_FIT)))
                 cands.append(Detection("blob", bx, by, bw, bh, score))
     kept: list[Detection] = []

@@ -55,6 +55,8 @@ class SceneObject:
         Centre on the rectilinear plane (focal units).
     phi_deg : float
         Direction of its centre, degrees.
+    score : float
+        The detector's confidence in [0, 1] (1 when not known).
     """
 
     kind: str
@@ -62,6 +64,7 @@ class SceneObject:
     radius: float
     plane: list[float]
     phi_deg: float
+    score: float = 1.0
 
 
 @dataclass(frozen=True)
