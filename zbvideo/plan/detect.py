@@ -173,6 +173,8 @@ FACE_MIN_FRACTION = 0.03
 #: then a little more than the cascades' 24 px window (Haar boxes run ~10 % smaller
 #: than a face's outline).
 FACE_WIDTH = round(24 / (0.9 * FACE_MIN_FRACTION))
+#: Scale step of the candidates' search.
+FACE_SCALE_STEP = 1.15
 #: Neighbours a frontal candidate needs from the default cascade, and from ``alt2``.
 FACE_NEIGHBOURS, FACE_ALT2_NEIGHBOURS = 2, 1
 #: Size a candidate's box is brought to for the re-check (pixels), and the margin around
@@ -182,8 +184,8 @@ FACE_CHECK_SIZE, FACE_CHECK_PAD = 48, 0.6
 #: re-checked candidate, more than these.
 FACE_CHECK_VOTES = (0, 6, 0)
 #: Neighbours a profile face needs (one cascade, no re-check, so more of them), and the
-#: widest picture it runs on (profiles from about 4 % of the width).
-PROFILE_NEIGHBOURS, PROFILE_WIDTH = 6, 640
+#: widest picture it runs on (profiles from about 5 % of the width of a 640 px picture).
+PROFILE_NEIGHBOURS, PROFILE_WIDTH = 6, 480
 #: Roll (degrees) of the turned proposal passes and re-checks.
 FACE_ROLL = 15.0
 _FRONTAL = ("haarcascade_frontalface_default.xml", "haarcascade_frontalface_alt.xml",
@@ -249,8 +251,10 @@ def _proposals(gray: NDArray[np.uint8], width: int, roll: float
                                borderMode=cv2.BORDER_REPLICATE)
         back = cv2.invertAffineTransform(rot)
     out = []
-    for name, n in ((_FRONTAL[0], FACE_NEIGHBOURS), (_FRONTAL[2], FACE_ALT2_NEIGHBOURS)):
-        for bx, by, bw, bh in _cascade(name).detectMultiScale(small, 1.1, n, minSize=(24, 24)):
+    proposers = ((_FRONTAL[0], FACE_NEIGHBOURS), (_FRONTAL[2], FACE_ALT2_NEIGHBOURS))
+    for name, n in proposers[:1] if roll else proposers:
+        for bx, by, bw, bh in _cascade(name).detectMultiScale(small, FACE_SCALE_STEP, n,
+                                                              minSize=(24, 24)):
             cx, cy = bx + bw / 2, by + bh / 2
             if rot is not None:
                 cx, cy = back @ np.array([cx, cy, 1.0])
