@@ -129,7 +129,9 @@ def face_crops() -> tuple[NDArray[np.uint8], ...]:
 
 
 @functools.lru_cache(maxsize=2)
-def _room(width: int, height: int, hfov: float) -> NDArray[np.uint8]:
+def room(width: int = 640, height: int = 360, hfov: float = 130.0) -> NDArray[np.uint8]:
+    """The rendered room of the face pictures' backgrounds (checker wall with grid lines,
+    striped floor and ceiling), perspective, BGR uint8, no object in it."""
     scene = Scene((), wall=Wall(z=4.0), planks=(Plank(1.2, (1.5, 2.2, 3.5)),
                                                Plank(-1.0, (1.4, 2.0, 3.2))))
     return np.ascontiguousarray(scene.render(width, height, hfov, ss=1).image[:, :, ::-1])
@@ -142,7 +144,7 @@ def _background(index: int, rng: np.random.Generator, width: int, height: int,
     from skimage import data
 
     if index % 4 == 0:
-        return _room(width, height, hfov).copy()
+        return room(width, height, hfov).copy()
     photo = (data.coffee, data.rocket, data.chelsea)[index % 4 - 1]()[:, :, ::-1]
     h, w = photo.shape[:2]
     cw, ch = int(w * rng.uniform(0.5, 1.0)), int(h * rng.uniform(0.5, 1.0))

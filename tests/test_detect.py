@@ -76,6 +76,20 @@ def test_real_pictures() -> None:
     assert detect.faces(home.image) == []
 
 
+def test_no_objects_in_textures() -> None:
+    """No compact object on a checker wall with grid lines, in its perspective and its
+    stereographic picture (whose bulged squares are rounder than a square), nor on the
+    photographs' textures behind the faces (wood, sky, fur) with their pasted faces
+    masked out as invalid."""
+    assert detect.blobs(E.room()) == []
+    assert detect.blobs(E.to_stereographic(E.room(), 130.0)) == []
+    for p in E.face_pictures(8, FACE_SEED):
+        valid = np.full(p.image.shape[:2], 255, np.uint8)
+        for x, y, w, h in p.truth["face"]:
+            valid[max(0, int(y) - 2):int(y + h) + 3, max(0, int(x) - 2):int(x + w) + 3] = 0
+        assert detect.blobs(p.image, valid) == [], p.name
+
+
 def test_detection_fields() -> None:
     """Every detector returns Detection boxes with scores in [0, 1]."""
     p = E.sphere_scene()

@@ -379,8 +379,9 @@ def people(image: NDArray[np.uint8], valid: NDArray[np.uint8] | None = None
 
 #: Largest aspect (long over short axis of its moment ellipse) of a compact object.
 BLOB_MAX_ASPECT = 2.5
-#: Least IoU of a region with its moment ellipse (a square scores 0.83, a disc ~0.97).
-BLOB_MIN_FIT = 0.88
+#: Least IoU of a region with its moment ellipse (a square scores 0.83, the bulged squares
+#: of a checker wall in a stereographic picture 0.89–0.91, a disc about 0.97).
+BLOB_MIN_FIT = 0.92
 #: Smallest and largest object areas, as fractions of the picture's area.
 BLOB_MIN_AREA, BLOB_MAX_AREA = 0.0008, 0.08
 
