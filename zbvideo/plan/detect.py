@@ -2,8 +2,9 @@
 
 - :func:`line_segments`: long straight segments (OpenCV's line segment detector), on the
   rectilinear picture;
-- :func:`faces`: frontal faces (two of the Haar cascades OpenCV ships, cross-checked)
-  and profiles, from about 3 % of the picture's width;
+- :func:`faces`: frontal faces, upright or rolled by about 15° (the Haar cascades OpenCV
+  ships: candidates from two, re-checked by three), and profiles, from about 3 % of the
+  picture's width;
 - :func:`people`: standing people (OpenCV's HOG + linear SVM people detector);
 - :func:`blobs`: compact objects, round or elongated up to an aspect of
   :data:`BLOB_MAX_ASPECT`, touching ones split (maximally stable extremal regions of the
