@@ -186,22 +186,6 @@ def _clip_segment(view: View, x1: float, y1: float, x2: float, y2: float
     return seg
 
 
-def _boxes(found: Any, kind: str) -> list[tuple[str, float, float, float, float, float]]:
-    """Detector output as ``(kind, x, y, w, h, score)`` boxes."""
-    out = []
-    for d in found:
-        if hasattr(d, "score"):
-            out.append((getattr(d, "kind", kind) or kind, float(d.x), float(d.y), float(d.w),
-                        float(d.h), float(d.score)))
-        elif len(d) == 3:  # (x, y, radius): a round blob
-            x, y, r = (float(v) for v in d)
-            out.append((kind, x - r, y - r, 2 * r, 2 * r, 1.0))
-        else:
-            x, y, w, h = (float(v) for v in d[:4])
-            out.append((kind, x, y, w, h, 1.0))
-    return out
-
-
 def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
             people: bool = True) -> FrameEvidence:
     """Detections of one reduced source picture as evidence: lines on its perspective view,
@@ -237,10 +221,11 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
     shapes = sv.picture(small)
     sgray = cv2.cvtColor(shapes, cv2.COLOR_BGR2GRAY)
     valid = sv.valid
-    found = _boxes(_call(detect.faces, sgray, valid), "face")
+    found = [(d.kind, d.x, d.y, d.w, d.h, d.score) for d in detect.faces(sgray, valid)]
     if people:
-        found += _boxes(_call(detect.people, sgray, valid), "person")
-    for kind, x, y, w, h, score in _boxes(_call(detect.blobs, shapes, valid), "blob"):
+        found += [(d.kind, d.x, d.y, d.w, d.h, d.score) for d in detect.people(sgray, valid)]
+    for kind, x, y, w, h, score in ((d.kind, d.x, d.y, d.w, d.h, d.score)
+                                    for d in detect.blobs(shapes, valid)):
         cx, cy = x + w / 2, y + h / 2
         if not any(math.hypot(cx - (a + c / 2), cy - (b + d / 2)) < max(w, h, c, d) / 2
                    for _, a, b, c, d, _ in found):
@@ -264,13 +249,6 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
                                       round(float(score), 4)))
     return FrameEvidence(index, time_s, 0, segments, objects, curved, straight)
 
-
-def _call(fn: Any, picture: NDArray[np.uint8], valid: NDArray[np.uint8]) -> Any:
-    """A detector with the scene mask when it takes one."""
-    try:
-        return fn(picture, valid)
-    except TypeError:
-        return fn(picture)
 
 
 def _phi(x: float, y: float) -> float:

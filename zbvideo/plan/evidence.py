@@ -56,7 +56,8 @@ class SceneObject:
     phi_deg : float
         Direction of its centre, degrees.
     score : float
-        The detector's confidence in [0, 1] (weighs the object in the choice of λ).
+        The detector's confidence in [0, 1] (1 when not known); it weighs the object in
+        the choice of λ.
     """
 
     kind: str
