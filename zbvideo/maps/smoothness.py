@@ -53,10 +53,17 @@ class Bound:
         self.tf = tf
         self.width = width
         self.reference, _ = _roughness(_reduced(tf, REFERENCE_FIELD, width))
+        self._seen: dict[tuple[tuple[float, ...], tuple[float, ...]], tuple[float, bool]] = {}
 
     def check(self, field: LambdaField) -> tuple[float, bool]:
         """``(ratio, fold)`` of ``field``: its map's roughness over the reference's, and
-        whether it folds."""
+        whether it folds (remembered: a field asked again costs nothing)."""
+        key = (tuple(field.angles_deg), tuple(field.values))
+        if key not in self._seen:
+            self._seen[key] = self._check(field)
+        return self._seen[key]
+
+    def _check(self, field: LambdaField) -> tuple[float, bool]:
         rough, fold = _roughness(_reduced(self.tf, field, self.width))
         ref = self.reference
         if not ref > 0.0 or not math.isfinite(ref):

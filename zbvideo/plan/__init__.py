@@ -156,11 +156,59 @@ def _decimal(t: Fraction | None) -> str:
 
 
 # -- one picture --------------------------------------------------------------------------------
-#: Shortest part of a segment kept once clipped to the scene pixels (fraction of the diagonal).
+#: Shortest part of a segment kept once clipped to the scene pixels, and shortest line kept
+#: once its collinear pieces are joined (fractions of the diagonal).
 _MIN_CLIPPED = 0.06
+#: Shortest piece LSD contributes to a line (fraction of the diagonal).
+_MIN_PIECE = 0.03
+#: Largest distance of a piece's end points from another piece's line for the two to be one
+#: line (analysis pixels).
+_COLLINEAR_PX = 1.5
 
 
-def _clip_segment(view: View, x1: float, y1: float, x2: float, y2: float
+def _follow_lines(pieces: list[tuple[float, float, float, float]], diag: float
+                  ) -> list[tuple[float, float, float, float]]:
+    """Collinear pieces of one straight line joined into the whole line (its extreme end
+    points): a plank that LSD finds in pieces, broken where something crosses it, is scored
+    along its length, where its bend is (a piece near the centre bends little).
+
+    Two pieces are one line when their directions differ by under 1° and every end point
+    of each lies within :data:`_COLLINEAR_PX` of the other's line; the gap between them
+    may be anything (the line continues behind what hides it).
+    """
+    segs = [np.array(p, np.float64) for p in pieces]
+    segs.sort(key=lambda q: -math.hypot(q[2] - q[0], q[3] - q[1]))
+    lines: list[list[NDArray[np.float64]]] = []
+    for q in segs:
+        d = q[2:] - q[:2]
+        for group in lines:
+            g = group[0]
+            e = g[2:] - g[:2]
+            n = np.array([-e[1], e[0]]) / math.hypot(*e)
+            m = np.array([-d[1], d[0]]) / math.hypot(*d)
+            parallel = abs(float(np.dot(n, d)) / math.hypot(*d)) < math.sin(math.radians(1.0))
+            if parallel and all(abs(float(np.dot(n, p - g[:2]))) <= _COLLINEAR_PX
+                                for p in (q[:2], q[2:])) \
+                    and all(abs(float(np.dot(m, p - q[:2]))) <= _COLLINEAR_PX
+                            for p in (g[:2], g[2:])):
+                group.append(q)
+                break
+        else:
+            lines.append([q])
+    out = []
+    for group in lines:
+        g = group[0]
+        e = (g[2:] - g[:2]) / math.hypot(*(g[2:] - g[:2]))
+        pts = np.concatenate([[q[:2], q[2:]] for q in group])
+        t = (pts - g[:2]) @ e
+        a, b = g[:2] + e * t.min(), g[:2] + e * t.max()
+        if math.hypot(*(b - a)) >= _MIN_CLIPPED * diag:
+            out.append((float(a[0]), float(a[1]), float(b[0]), float(b[1])))
+    return out
+
+
+def _clip_segment(view: View, x1: float, y1: float, x2: float, y2: float,
+                  min_fraction: float | None = None
                   ) -> tuple[float, float, float, float] | None:
     """The longest stretch of a segment at least :data:`MARGIN` from the empty region and
     the frame's edge (None when too short): an edge between the picture and the empty
@@ -181,7 +229,8 @@ def _clip_segment(view: View, x1: float, y1: float, x2: float, y2: float
     a, b = s[starts[k]], s[stops[k] - 1]
     seg = (x1 + (x2 - x1) * a, y1 + (y2 - y1) * a, x1 + (x2 - x1) * b, y1 + (y2 - y1) * b)
     h, w = view.dist.shape
-    if math.hypot(seg[2] - seg[0], seg[3] - seg[1]) < _MIN_CLIPPED * math.hypot(w, h):
+    least = _MIN_CLIPPED if min_fraction is None else min_fraction
+    if math.hypot(seg[2] - seg[0], seg[3] - seg[1]) < least * math.hypot(w, h):
         return None
     return seg
 
@@ -190,7 +239,7 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
             people: bool = True) -> FrameEvidence:
     """Detections of one reduced source picture as evidence: lines on its perspective view,
     objects on its stereographic view, nothing near the empty region or the frame's edge
-    (``people=False`` leaves out the HOG people detector, the costliest)."""
+    (``people=False`` leaves out the face and people detectors, the costliest)."""
     import cv2
 
     from zbvideo.plan import detect
@@ -203,8 +252,10 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
     segments: list[Segment] = []
     objects: list[SceneObject] = []
     straight = 0
-    for raw in detect.line_segments(gray):
-        clipped = _clip_segment(lv, *(float(v) for v in raw))
+    pieces = [c for raw in detect.line_segments(gray, min_fraction=_MIN_PIECE)
+              if (c := _clip_segment(lv, *(float(v) for v in raw), _MIN_PIECE)) is not None]
+    for merged in _follow_lines(pieces, math.hypot(*gray.shape)):
+        clipped = _clip_segment(lv, *merged)
         if clipped is None:
             continue
         x1, y1, x2, y2 = clipped
@@ -221,8 +272,9 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
     shapes = sv.picture(small)
     sgray = cv2.cvtColor(shapes, cv2.COLOR_BGR2GRAY)
     valid = sv.valid
-    found = [(d.kind, d.x, d.y, d.w, d.h, d.score) for d in detect.faces(sgray, valid)]
+    found = []
     if people:
+        found += [(d.kind, d.x, d.y, d.w, d.h, d.score) for d in detect.faces(sgray, valid)]
         found += [(d.kind, d.x, d.y, d.w, d.h, d.score) for d in detect.people(sgray, valid)]
     for kind, x, y, w, h, score in ((d.kind, d.x, d.y, d.w, d.h, d.score)
                                     for d in detect.blobs(shapes, valid)):
@@ -628,7 +680,8 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
 
         def analyse(i: int, t: Fraction, bgr: NDArray[np.uint8], cut: bool) -> None:
             pic = _reduce(bgr, aw, ah)
-            # People move slowly: HOG on every other analysed frame and on a shot's first.
+            # Faces and people move slowly: their detectors (most of an analysed frame's
+            # time) on every other analysed frame and on a shot's first.
             hog = cut or len(ev.frames) % 2 == 0
             ev.frames.append(_detect(pic, views, i, float(t), people=hog))
             if (cut or i == 0) and len(pictures) < 3:  # a shot's first frame, for reports

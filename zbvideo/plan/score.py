@@ -53,7 +53,7 @@ _PER_DIRECTION_GAIN = 0.1
 #: below 1 so the bound also holds at full size.
 BOUND = 0.95
 #: Bound checks of the smooth family's cheapest fields (cheapest first).
-_FAMILY_CHECKS = 24
+_FAMILY_CHECKS = 40
 #: Bound checks per key and pass of the bounded descent.
 _CHECKS = 2
 #: Harmonics of λ(φ) kept when a descended field is smoothed (0 is the mean).
@@ -446,26 +446,42 @@ class Problem:
 
     def _family_start(self, angles: tuple[float, ...]) -> tuple[F64, float] | None:
         """The cheapest field within the bound of the smooth family
-        ``c + a₁ cos(φ - p₁) + a₂ cos 2(φ - p₂)`` (clipped to [0, 1]) on a coarse grid of its
+        ``c + a₁ cos(φ - p₁) + a₂ cos 2(φ - p₂)`` (clipped to [0, 1]) on a grid of its
         parameters: all scored in batches, then checked against the bound cheapest first
-        (at most :data:`_FAMILY_CHECKS` checks)."""
+        (at most :data:`_FAMILY_CHECKS` checks). The roughness grows with the amplitudes,
+        so a member whose amplitudes both reach those of one that failed with the same
+        phases is skipped unchecked."""
         phi = np.radians(np.asarray(angles))
-        c = np.linspace(0.0, 1.0, 11)[:, None, None, None, None, None]
-        a1 = np.array([0.0, 0.15, 0.3, 0.45])[None, :, None, None, None, None]
-        p1 = np.radians(np.arange(0.0, 360.0, 45.0))[None, None, :, None, None, None]
-        a2 = np.array([0.0, 0.1, 0.2, 0.3])[None, None, None, :, None, None]
-        p2 = np.radians(np.arange(0.0, 180.0, 45.0))[None, None, None, None, :, None]
-        v = c + a1 * np.cos(phi - p1) + a2 * np.cos(2.0 * (phi - p2))
-        v = np.round(np.clip(v, 0.0, 1.0), 4).reshape(-1, phi.size)
-        v = np.unique(v, axis=0)
-        v = v[np.ptp(v, axis=1) >= 0.1]
+        grid = [(c, a1, p1, a2, p2)
+                for c in np.linspace(0.0, 1.0, 21)
+                for a1 in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
+                for p1 in (np.arange(0.0, 360.0, 45.0) if a1 else (0.0,))
+                for a2 in (0.0, 0.1, 0.2, 0.3)
+                for p2 in (np.arange(0.0, 180.0, 45.0) if a2 else (0.0,))
+                if a1 or a2]
+        par = np.array(grid, np.float64)
+        c, a1, p1, a2, p2 = (par[:, k:k + 1] for k in range(5))
+        v = c + a1 * np.cos(phi - np.radians(p1)) + a2 * np.cos(2.0 * (phi - np.radians(p2)))
+        v = np.round(np.clip(v, 0.0, 1.0), 4)
+        keep = np.ptp(v, axis=1) >= 0.1
+        v, par = v[keep], par[keep]
         if not len(v):
             return None
         costs = np.concatenate([np.atleast_1d(self._grid_cost(v[i:i + 512]))
                                 for i in range(0, len(v), 512)])
-        for j in np.argsort(costs, kind="stable")[:_FAMILY_CHECKS]:
+        failed: list[tuple[float, float, float, float]] = []
+        checks = 0
+        for j in np.argsort(costs, kind="stable"):
+            _, a1j, p1j, a2j, p2j = par[j]
+            if any(p1j == f[1] and p2j == f[3] and a1j >= f[0] and a2j >= f[2]
+                   for f in failed):
+                continue
+            if checks >= _FAMILY_CHECKS:
+                break
+            checks += 1
             if self._ratio(angles, v[j]) <= BOUND:
                 return v[j], float(costs[j])
+            failed.append((a1j, p1j, a2j, p2j))
         return None
 
     def _ratio(self, angles: tuple[float, ...], vals: F64) -> float:
