@@ -7,16 +7,21 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from zbvideo.studio import StudioServer, make_server, open_studio
 
 
 @contextmanager
 def running_studio(clip: Path, hfov: float | str, save: Path | None = None,
-                   plan: bool = False) -> Iterator[tuple[StudioServer, io.StringIO]]:
-    """Open ``clip`` at ``--hfov hfov`` (with ``--save save``, ``--plan``) and serve it
-    until the block ends; yields the server and its refusal log."""
-    session = open_studio(clip, {"hfov": float(hfov)}, save=save, flags=["--hfov", str(hfov)])
+                   plan: bool = False, preset: Path | None = None,
+                   settings: dict[str, Any] | None = None,
+                   ) -> Iterator[tuple[StudioServer, io.StringIO]]:
+    """Open ``clip`` at ``--hfov hfov`` (with ``--save save``, ``--plan``,
+    ``--save-preset preset`` and further ``settings``) and serve it until the block ends;
+    yields the server and its refusal log."""
+    session = open_studio(clip, {"hfov": float(hfov), **(settings or {})}, save=save,
+                          preset=preset, flags=["--hfov", str(hfov)])
     log = io.StringIO()
     server = make_server(session, "127.0.0.1", 0, plan=plan, log=log)
     th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},

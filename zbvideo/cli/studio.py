@@ -16,8 +16,8 @@ __all__ = ["register", "run"]
 #: Flags the page sets itself, left out of the equivalent command it shows.
 _PAGE_DESTS = frozenset({"lam", "lambda_at", "mu", "keyframes", "framing", "interp"})
 #: The studio's own flags.
-_OWN_DESTS = frozenset({"input", "save", "overwrite", "port", "bind", "plan", "func", "command",
-                        "help", "_actions"})
+_OWN_DESTS = frozenset({"input", "save", "save_preset", "overwrite", "port", "bind", "plan",
+                        "func", "command", "help", "_actions"})
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -35,8 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                    help="where the page saves the keys (a keyframe TOML file; its directory "
                         "must exist); the only file the studio writes; an existing file "
                         "needs --overwrite")
+    p.add_argument("--save-preset", metavar="FILE.toml",
+                   help="where the page's 'save as preset' writes the camera, lens and λ "
+                        "settings (a preset TOML file for --preset FILE; its directory must "
+                        "exist); an existing file needs --overwrite")
     p.add_argument("--overwrite", action="store_true",
-                   help="let the first save replace an existing --save file")
+                   help="let the first save replace an existing --save or --save-preset file")
     p.add_argument("--port", type=int, default=8765,
                    help="port to listen on (default 8765; 0: any free port)")
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDR",
@@ -69,14 +73,16 @@ def run(args: argparse.Namespace) -> int:
 
     if not 0 <= args.port <= 65535:
         raise InvalidArgumentError(f"--port {args.port} is not a port number (0 to 65535)")
-    if args.overwrite and args.save is None:
+    if args.overwrite and args.save is None and args.save_preset is None:
         raise InvalidArgumentError("--overwrite is for --save: give --save FILE.toml too")
-    if args.save is not None:
-        from zbvideo.io.output import check_name_length
+    from zbvideo.io.output import check_name_length
 
-        check_name_length(args.save, "--save")
+    for flag, path in (("--save", args.save), ("--save-preset", args.save_preset)):
+        if path is not None:
+            check_name_length(path, flag)
     session = open_studio(args.input, settings_from_args(args), save=args.save,
-                          overwrite=args.overwrite, flags=_flags(args))
+                          overwrite=args.overwrite, preset=args.save_preset,
+                          flags=_flags(args))
     try:
         server = make_server(session, args.bind, args.port, plan=args.plan)
     except BaseException:

@@ -28,7 +28,7 @@ from typing import Any
 from zbvideo.errors import ZbVideoError
 
 __all__ = ["MAX_ITEMS", "MAX_POINTS", "PlanOverlay", "check_detections", "frame_items",
-           "nearest_frame", "plan_detections"]
+           "nearest_frame", "plan_detections", "plan_timeline"]
 
 #: Most detections drawn, and points per detection.
 MAX_ITEMS = 2000
@@ -190,6 +190,28 @@ class PlanOverlay:
         finally:
             self._done.set()
 
+    def timeline(self, rate: Fraction | None, wait: float | None = WAIT_S) -> dict[str, Any]:
+        """The plan's keys, shots and cuts (:func:`plan_timeline`), once it has run.
+
+        Returns
+        -------
+        dict
+            ``available``, ``message`` and, when available, :func:`plan_timeline`'s
+            fields; while the plan still runs ``pending: True``.
+        """
+        if not self.wait(wait):
+            return {"available": False, "pending": True,
+                    "message": f"the plan is still running "
+                               f"({time.monotonic() - self._started:.0f} s so far)"}
+        if self.error is not None:
+            return {"available": False, "message": self.error}
+        out = plan_timeline(self.result, rate)
+        n = len(out["shots"])
+        out.update(available=True, message=f"the plan: {len(out['keys'])} keys, {n} shot"
+                   f"{'' if n == 1 else 's'}, {len(out['cuts'])} cut"
+                   f"{'' if len(out['cuts']) == 1 else 's'}")
+        return out
+
     def detections(self, at: Fraction, wait: float | None = WAIT_S) -> dict[str, Any]:
         """What the plan detected in the analysed frame nearest ``at`` in its shot.
 
@@ -223,6 +245,38 @@ class PlanOverlay:
                 "message": f"frame {frame.index} ({frame.time_s:.3f} s, shot {shot.number}): "
                            f"{len(frame.segments)} segments, {len(frame.objects)} objects; "
                            f"the plan's {_lam_text(shot.lam)}"}
+
+
+def plan_timeline(result: Any, rate: Fraction | None) -> dict[str, Any]:
+    """The plan's keys, shots and cuts, as the page's timeline draws them.
+
+    Parameters
+    ----------
+    result : zbvideo.plan.PlanResult
+        A finished plan.
+    rate : Fraction, optional
+        The clip's frame rate (a key given as a frame becomes a time).
+
+    Returns
+    -------
+    dict
+        ``keys``: the plan's :class:`~zbvideo.keyframes.Keyframes` as the page's keys
+        (``{"time", "lambda", "directions": [[deg, λ], ...]}``), ``smoothing``;
+        ``shots``: ``{"number", "start", "end", "starts_at", "label"}`` per shot (its
+        first and last frames' times, seconds; ``starts_at`` is ``start``, ``cut`` or
+        ``content``); ``cuts``: the times of the shots a cut starts.
+    """
+    from zbvideo.studio.session import keys_from_keyframes
+
+    ev = result.evidence
+    keys = keys_from_keyframes(result.keyframes, rate)
+    shots = [{"number": s.number, "start": float(s.start_s), "end": float(s.end_s),
+              "starts_at": s.starts_at, "label": f"shot {s.number} ({_lam_text(s.lam)})"}
+             for s in ev.shots]
+    return {"keys": [{"time": k.time, "lambda": k.lam,
+                      "directions": [list(d) for d in k.directions]} for k in keys],
+            "smoothing": float(result.keyframes.smoothing), "shots": shots,
+            "cuts": [sh["start"] for sh in shots if sh["starts_at"] == "cut"]}
 
 
 def plan_detections(src: Path, at: Fraction, correction: Any = None) -> dict[str, Any]:

@@ -42,7 +42,9 @@ GET      ``/api/frame``  one picture (PNG; ``fmt=jpeg``: a quick JPEG), see
                          :func:`~zbvideo.studio.session.parse_view`
 POST     ``/api/curves`` λ(φ) ring, λ(t) curve and the equivalent command (JSON)
 POST     ``/api/save``   the keys, written to ``--save`` (JSON)
+POST     ``/api/preset`` the page's settings, written to ``--save-preset`` (JSON)
 GET      ``/api/plan``   the plan's detections (JSON), with ``--plan``
+GET      ``/api/plan/timeline``  the plan's keys, shots and cuts (JSON)
 =======  ==============  =====================================================
 """
 
@@ -117,12 +119,16 @@ _PARAMS = {
     ("GET", "/"): frozenset(), ("GET", "/app.js"): frozenset(),
     ("GET", "/app.css"): frozenset(), ("GET", "/api/info"): frozenset(),
     ("GET", "/api/frame"): _VIEW_PARAMS | {"n", "fmt"}, ("GET", "/api/plan"): frozenset({"t"}),
+    ("GET", "/api/plan/timeline"): frozenset(),
     ("POST", "/api/curves"): frozenset(), ("POST", "/api/save"): frozenset(),
+    ("POST", "/api/preset"): frozenset(),
 }
 
 #: Keys the JSON bodies may hold.
 _BODY_KEYS = {"/api/curves": frozenset(_VIEW_PARAMS), "/api/save": frozenset({"keys",
-                                                                             "smoothing"})}
+                                                                             "smoothing"}),
+              "/api/preset": frozenset({"lambda", "lambda_at", "mu", "framing", "interp",
+                                        "keys", "smoothing"})}
 
 _CSP = ("default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' blob: data:; "
         "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'")
@@ -712,7 +718,7 @@ class _Handler(BaseHTTPRequestHandler):
         elif path == "/api/curves":
             body = self._body(path)
             keys = body.pop("keys", None)
-            view = parse_view({k: str(v) for k, v in body.items() if v is not None}, keys)
+            view = parse_view(_text_fields(body), keys)
             self._json(s.session.curves(view))
         elif path == "/api/save":
             body = self._body(path)
@@ -720,6 +726,19 @@ class _Handler(BaseHTTPRequestHandler):
             sm = json_number(body.get("smoothing") or 0.0, "smoothing", 0.0, 3600.0)
             self._json(s.session.save_keys(keys, sm))
             s.note(f"saved {len(keys)} keys to {s.session.save}")
+        elif path == "/api/preset":
+            body = self._body(path)
+            keys = body.pop("keys", None)
+            view = parse_view(_text_fields(body), keys)
+            got = s.session.save_preset(view)
+            self._json(got)
+            s.note(f"saved the preset ({got['lambda']}) to {s.session.preset}")
+        elif path == "/api/plan/timeline":
+            if not s.plan:
+                self._json({"available": False, "message": "start the studio with --plan to "
+                                                           "use the plan's keys"})
+            else:
+                self._json(s.overlay().timeline(s.session.source.rate))
         elif path == "/api/plan":
             if not s.plan:
                 self._json({"available": False, "items": [],
@@ -730,6 +749,24 @@ class _Handler(BaseHTTPRequestHandler):
                 self._json(s.overlay().detections(view.at))
         else:  # pragma: no cover - _checked only lets table routes through
             raise Refused(404, "no such page")
+
+
+def _text_fields(body: dict[str, Any]) -> dict[str, str]:
+    """A JSON body's view fields as the query's text (numbers and strings only).
+
+    Raises
+    ------
+    Refused
+        400: a field that is an object, a list or a boolean.
+    """
+    out = {}
+    for k, v in body.items():
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, int | float | str):
+            raise Refused(400, f"{k} must be a number or a string")
+        out[k] = str(v)
+    return out
 
 
 def _json_param(text: str | None) -> Any:

@@ -295,9 +295,13 @@ class StudioSession:
     smoothing : float
         Their smoothing.
     save : path, optional
-        Where the page's keys are saved (the only file the studio writes).
+        Where the page's keys are saved (with ``preset``, the only files the studio
+        writes).
     overwrite : bool
-        The first save may replace a file found at ``save`` (``--overwrite``).
+        The first save may replace a file found at ``save`` or ``preset``
+        (``--overwrite``).
+    preset : path, optional
+        Where *save as preset* writes the page's settings (``--save-preset``).
     flags : sequence of str
         The command-line flags the settings came from (for the equivalent command).
     frames_cached, warpers_cached : int
@@ -312,6 +316,7 @@ class StudioSession:
     def __init__(self, src: str | Path, settings: Mapping[str, Any], *,
                  keys: Sequence[Key] = (), smoothing: float = 0.0,
                  save: str | Path | None = None, overwrite: bool = False,
+                 preset: str | Path | None = None,
                  flags: Sequence[str] = (), frames_cached: int = 4,
                  warpers_cached: int = 6) -> None:
         from zbvideo.io.decode import open_video
@@ -327,6 +332,8 @@ class StudioSession:
         self.color = color_from_settings(self.settings)
         self.ctx = self.color.context()
         self.save = None if save is None else Path(save)
+        self.preset = None if preset is None else Path(preset)
+        self._preset_saved = False  # the studio wrote --save-preset
         self.flags = list(flags)
         self._correction_from_settings = correction_from_settings
         self.source = open_video(self.src)
@@ -382,6 +389,7 @@ class StudioSession:
                      for k in self.keys],
             "smoothing": self.smoothing,
             "save": None if self.save is None else self.save.name,
+            "preset": None if self.preset is None else self.preset.name,
         }
 
     def _correction_lambda(self) -> float:
@@ -595,6 +603,64 @@ class StudioSession:
             self._saved = True
         return {"saved": str(self.save), "keys": len(keys)}
 
+    def preset_settings(self, view: View) -> dict[str, Any]:
+        """The flat preset settings of the page: the command line's camera, lens and
+        encoder, the page's framing and interpolation, and its λ as one constant.
+
+        Raises
+        ------
+        InvalidArgumentError
+            The view's keys vary over time or direction (a preset holds one λ).
+        """
+        from zbvideo.presets import SETTINGS
+        from zbvideo.studio.preset import constant_lambda
+
+        s = {k: v for k, v in self.page_settings(view).items()
+             if k in SETTINGS and k != "keyframes"}
+        if view.keys:
+            for k in ("lambda", "lambda_at", "mu"):
+                s.pop(k, None)
+            s.update(constant_lambda(view.keys))
+        # Every setting the correction used, written out (framing, interpolation).
+        c = self.correction(View(framing=view.framing, interp=view.interp))
+        s.setdefault("framing", str(c.framing.value))
+        s.setdefault("interp", str(c.interp.value))
+        return s
+
+    def save_preset(self, view: View) -> dict[str, Any]:
+        """Write the page's settings as a preset file to ``--save-preset``, atomically.
+
+        The text is read back with the preset parser (:func:`zbvideo.presets.parse_preset`)
+        before it is written, and the path checked as ``--save``'s is.
+
+        Raises
+        ------
+        InvalidArgumentError
+            No ``--save-preset`` path, keys that vary over time or direction, or a path
+            that can no longer be written (a file that appeared there since the start).
+        """
+        from zbvideo.io.output import atomic_output
+        from zbvideo.presets import SETTINGS, parse_preset
+        from zbvideo.studio.preset import preset_toml
+
+        if self.preset is None:
+            raise InvalidArgumentError("no --save-preset path was given on the command line: "
+                                       "restart the studio with --save-preset FILE.toml")
+        settings = self.preset_settings(view)
+        left = sorted(k for k in self.settings if k not in SETTINGS)
+        text = preset_toml(settings, f"written by zbvideo studio for {self.src.name}", left)
+        parse_preset(text, self.preset)  # what presets show / --preset read back
+        with self.lock:
+            replace = self.overwrite or self._preset_saved
+            check_save(self.preset, self.src, overwrite=replace, flag="--save-preset")
+            with atomic_output(self.preset, replace=replace) as tmp:
+                tmp.write_text(text, encoding="utf-8")
+            self._preset_saved = True
+        lam = {k: settings[k] for k in ("lambda", "lambda_at", "mu") if k in settings}
+        return {"saved": str(self.preset), "text": text,
+                "lambda": ", ".join(f"{k} {v.describe() if isinstance(v, LambdaField) else v}"
+                                    for k, v in lam.items())}
+
     def close(self) -> None:
         """Close the input and drop the caches (after a render in progress, up to 10 s)."""
         held = self.lock.acquire(timeout=10)
@@ -620,7 +686,8 @@ def _private_tmpdir() -> tempfile.TemporaryDirectory[str]:
         else None, ignore_cleanup_errors=True)
 
 
-def check_save(save: str | Path, src: Path, overwrite: bool = False) -> Path:
+def check_save(save: str | Path, src: Path, overwrite: bool = False,
+               flag: str = "--save") -> Path:
     """Refuse a ``--save`` path that cannot be written (before the server starts).
 
     Parameters
@@ -631,6 +698,8 @@ def check_save(save: str | Path, src: Path, overwrite: bool = False) -> Path:
         The input (never written).
     overwrite : bool
         Allow replacing an existing regular file (``--overwrite``).
+    flag : str
+        The flag that named the path (``--save`` or ``--save-preset``), for messages.
 
     Raises
     ------
@@ -640,31 +709,32 @@ def check_save(save: str | Path, src: Path, overwrite: bool = False) -> Path:
         ``overwrite``, or its directory does not exist.
     """
     name = os.fspath(save)
+    example = "keys.toml" if flag == "--save" else "preset.toml"
     bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs", "Zl", "Zp")),
                None)
     if bad is not None:
         what = "bytes that are not UTF-8" if unicodedata.category(bad) == "Cs" else \
             f"the control character {bad!r}"
-        raise InvalidArgumentError(f"--save {ascii(name)[1:-1][:80]}: the name holds {what}; "
-                                   "give a plain file name such as keys.toml")
+        raise InvalidArgumentError(f"{flag} {ascii(name)[1:-1][:80]}: the name holds {what}; "
+                                   f"give a plain file name such as {example}")
     p = Path(save)
     if os.path.lexists(p) and p.exists() and p.resolve() == src.resolve():
-        raise InvalidArgumentError("--save names the input: give another file", filename=p)
+        raise InvalidArgumentError(f"{flag} names the input: give another file", filename=p)
     if p.is_dir():
-        raise InvalidArgumentError("--save names a directory: give a file name such as "
-                                   "keys.toml", filename=p)
+        raise InvalidArgumentError(f"{flag} names a directory: give a file name such as "
+                                   f"{example}", filename=p)
     if os.path.lexists(p):
         if p.is_symlink() or not p.is_file():
             kind = "a symbolic link" if p.is_symlink() else "not a regular file (a device, " \
                 "FIFO or socket)"
-            raise InvalidArgumentError(f"--save names {kind}: give a regular file such as "
-                                       "keys.toml", filename=p)
+            raise InvalidArgumentError(f"{flag} names {kind}: give a regular file such as "
+                                       f"{example}", filename=p)
         if not overwrite:
-            raise InvalidArgumentError("--save: the file already exists; pass --overwrite to "
+            raise InvalidArgumentError(f"{flag}: the file already exists; pass --overwrite to "
                                        "replace it (or give another name)", filename=p)
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.is_dir():
-        raise InvalidArgumentError(f"--save: the directory {parent} does not exist: create it "
+        raise InvalidArgumentError(f"{flag}: the directory {parent} does not exist: create it "
                                    "or give another path", filename=p)
     return p
 
@@ -683,6 +753,7 @@ def _view_lambda(view: View) -> dict[str, Any]:
 
 def open_studio(src: str | Path, settings: Mapping[str, Any], *,
                 save: str | Path | None = None, overwrite: bool = False,
+                preset: str | Path | None = None,
                 flags: Sequence[str] = ()) -> StudioSession:
     """Check everything the studio needs and open the clip (all before any serving).
 
@@ -697,6 +768,8 @@ def open_studio(src: str | Path, settings: Mapping[str, Any], *,
         The ``--save`` path.
     overwrite : bool
         ``--overwrite``: the save may replace an existing file there.
+    preset : path, optional
+        The ``--save-preset`` path (a ``.toml`` file, checked as ``save`` is).
     flags : sequence of str
         The command-line flags of the settings (for the equivalent command).
 
@@ -710,8 +783,17 @@ def open_studio(src: str | Path, settings: Mapping[str, Any], *,
     src_p = check_input(src)
     if save is not None:
         check_save(save, src_p, overwrite)
+    if preset is not None:
+        check_save(preset, src_p, overwrite, flag="--save-preset")
+        if Path(preset).suffix != ".toml":
+            raise InvalidArgumentError("--save-preset: a preset file's name ends in .toml (so "
+                                       "--preset reads it as a file)", filename=preset)
+        if save is not None and Path(save).absolute() == Path(preset).absolute():
+            raise InvalidArgumentError("--save and --save-preset name the same file: give two",
+                                       filename=preset)
     kf = Keyframes.load(settings["keyframes"]) if settings.get("keyframes") else None
-    session = StudioSession(src_p, settings, save=save, overwrite=overwrite, flags=flags)
+    session = StudioSession(src_p, settings, save=save, overwrite=overwrite, preset=preset,
+                            flags=flags)
     if kf is not None:
         try:
             kf.track(session.source.rate)
