@@ -623,8 +623,9 @@ class StudioSession:
             s.update(constant_lambda(view.keys))
         # Every setting the correction used, written out (framing, interpolation).
         c = self.correction(View(framing=view.framing, interp=view.interp))
-        s.setdefault("framing", str(c.framing.value))
-        s.setdefault("interp", str(c.interp.value))
+        for k in ("framing", "interp"):
+            if getattr(c, k, None) is not None:
+                s.setdefault(k, str(getattr(c, k).value))
         return s
 
     def save_preset(self, view: View) -> dict[str, Any]:

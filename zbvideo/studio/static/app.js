@@ -97,28 +97,43 @@ function frameUrl(original, scale) {
   return "/api/frame?" + new URLSearchParams(p).toString();
 }
 
-// One request in flight per picture; the latest settings win.
+// One request in flight per picture; the latest settings win. Loading a URL answers a
+// promise: true once it is shown (or newer settings replaced it), false when it failed.
 function loader(img) {
-  let want = null, busy = false;
+  let want = null, busy = false, waiters = [];
+  const settle = (url, ok) => {
+    waiters = waiters.filter((w) => {
+      if (w.url === url) { w.res(ok); return false; }
+      if (w.url !== want) { w.res(true); return false; }   // superseded
+      return true;
+    });
+  };
   img.addEventListener("load", () => {
     busy = false; img.dataset.loaded = img.src;
     if (img.id === "corrected") drawGrid();
     if (img.id === "original") drawPlan();
+    settle(img.getAttribute("src"), true);
     if (want && want !== img.getAttribute("src")) go();
     else status(`frame ${S.frame} (${seconds(S.frame).toFixed(3)} s)`);
   });
   img.addEventListener("error", async () => {
     busy = false;
+    settle(img.getAttribute("src"), false);
     try { await api(img.getAttribute("src")); } catch (e) { status(e.message, true); }
     if (want && want !== img.getAttribute("src")) go();
   });
   function go() {
     if (busy || !want) return;
-    if (want === img.getAttribute("src") && img.dataset.loaded === img.src) return;
+    if (want === img.getAttribute("src") && img.dataset.loaded === img.src) { settle(want, true); return; }
     busy = true; img.dataset.loaded = "";
     img.setAttribute("src", want);
   }
-  return (url) => { want = url; go(); };
+  return (url) => {
+    want = url;
+    const shown = new Promise((res) => waiters.push({ url, res }));
+    go();
+    return shown;
+  };
 }
 let loadCorrected, loadOriginal;
 
@@ -131,7 +146,7 @@ function refresh() {
   const exact = frameUrl(false);
   loadCorrected(frameUrl(false, 0.5) + "&fmt=jpeg");
   clearTimeout(settleTimer);
-  settleTimer = setTimeout(() => loadCorrected(exact), 200);
+  if (!P.on) settleTimer = setTimeout(() => loadCorrected(exact), 200);  // playing: quick only
   if (S.layout !== "corrected") loadOriginal(frameUrl(true) + "&fmt=jpeg");
   clearTimeout(curveTimer);
   curveTimer = setTimeout(updateCurves, 30);
@@ -149,6 +164,122 @@ async function updateCurves() {
     $("lambdaInEffect").textContent = `λ in effect: ${c.lambda}`;
     drawDial(); drawTimeline();
   } catch (e) { status(e.message, true); }
+}
+
+// -- play -----------------------------------------------------------------------------------
+// Steps through the clip as fast as the frames arrive: the next frame is asked for when
+// the previous one is shown (the quick JPEG), so the rate is what this machine allows.
+const P = { on: false, times: [], shown: 0 };
+function lastFrame() { return Math.max(0, (S.info.frames || 1) - 1); }
+function setPlaying(on) {
+  if (on === P.on) return;
+  P.on = on;
+  $("play").textContent = on ? "❚❚ pause" : "▶ play";
+  document.body.dataset.playing = on ? "1" : "";
+  if (on) {
+    clearTimeout(settleTimer);
+    if (S.frame >= lastFrame()) S.frame = 0;
+    P.times = []; P.shown = 0; select(-1); playLoop();
+  } else { refresh(); loadPlan(); }
+}
+async function playLoop() {
+  while (P.on) {
+    syncControls(); drawTimeline(); showKeyInfo();
+    const pics = [loadCorrected(frameUrl(false, 0.5) + "&fmt=jpeg")];
+    if (S.layout !== "corrected") pics.push(loadOriginal(frameUrl(true) + "&fmt=jpeg"));
+    const ok = await Promise.all(pics);
+    if (!P.on) return;
+    if (!ok.every(Boolean)) { setPlaying(false); status(`playback stopped at frame ${S.frame}`, true); return; }
+    const now = performance.now();
+    P.times.push(now); if (P.times.length > 12) P.times.shift();
+    P.shown += 1; $("fps").dataset.shown = String(P.shown);
+    if (P.times.length > 1) {
+      const fps = (P.times.length - 1) * 1000 / (now - P.times[0]);
+      $("fps").textContent = `${fps.toFixed(1)} fps`;
+    }
+    if (S.frame >= lastFrame()) { setPlaying(false); return; }   // the end: stop there
+    S.frame += 1;
+  }
+}
+
+// -- undo / redo of key edits ---------------------------------------------------------------
+// The state after each edit (keys, the dial's directions, smoothing) is kept; an edit
+// that changed nothing is not one. At most HISTORY steps back.
+const HISTORY = 100;
+const H = { past: [], future: [], now: "" };
+function snapshot() { return JSON.stringify({ keys: S.keys, dirs: S.dirs, smoothing: S.smoothing }); }
+function commit() {
+  const now = snapshot();
+  if (now === H.now) return;
+  H.past.push(H.now); if (H.past.length > HISTORY) H.past.shift();
+  H.now = now; H.future = []; showHistory();
+}
+function restore(text) {
+  const st = JSON.parse(text);
+  S.keys = st.keys; S.dirs = st.dirs; S.smoothing = st.smoothing;
+  $("smoothing").value = st.smoothing;
+  H.now = text; select(-1); syncControls(); refresh(); showHistory();
+}
+function undo() { if (H.past.length) { H.future.push(H.now); restore(H.past.pop()); } }
+function redo() { if (H.future.length) { H.past.push(H.now); restore(H.future.pop()); } }
+function showHistory() {
+  $("undo").disabled = !H.past.length; $("redo").disabled = !H.future.length;
+  document.body.dataset.history = `${H.past.length}/${H.future.length}`;
+}
+function historyEvents() {
+  H.now = snapshot(); showHistory();
+  $("undo").addEventListener("click", undo);
+  $("redo").addEventListener("click", redo);
+  document.addEventListener("keydown", (e) => {
+    if (!(e.ctrlKey || e.metaKey) || e.altKey) return;
+    const t = e.target, k = e.key.toLowerCase();
+    if (t && t.tagName === "INPUT" && (t.type === "number" || t.type === "text")) return;  // its own undo
+    if (k === "z" && !e.shiftKey) { e.preventDefault(); undo(); }
+    else if ((k === "z" && e.shiftKey) || k === "y") { e.preventDefault(); redo(); }
+  });
+}
+
+// -- the plan's keys, shots and cuts --------------------------------------------------------
+let planLine = null;
+async function loadPlanTimeline() {
+  if (!S.info.plan) return;
+  try {
+    const p = await api("/api/plan/timeline");
+    $("usePlan").title = p.message;
+    if (p.pending) { setTimeout(loadPlanTimeline, 2000); return; }
+    if (!p.available) return;
+    planLine = p; $("usePlan").disabled = false; drawTimeline();
+  } catch (e) { status(e.message, true); }
+}
+function usePlan() {
+  if (!planLine) return;
+  S.keys = planLine.keys.map((k) => ({ time: k.time, lambda: k.lambda, directions: k.directions.map((d) => d.slice()) }));
+  S.smoothing = planLine.smoothing; $("smoothing").value = planLine.smoothing;
+  select(-1); commit(); refresh();
+  status(`the plan's ${S.keys.length} keys (undo brings back yours)`);
+}
+function drawShots(g, cv) {     // shots as bands (labelled), cuts as vertical marks
+  if (!planLine) return;
+  const y0 = TL.top, y1 = cv.height - TL.bottom, sh = planLine.shots;
+  g.font = "12px sans-serif"; g.textBaseline = "top"; g.textAlign = "left";
+  sh.forEach((s, i) => {
+    const x0 = tlXY(s.start, 0)[0], x1 = tlXY(i + 1 < sh.length ? sh[i + 1].start : tlEnd(), 0)[0];
+    g.fillStyle = i % 2 ? "rgba(255,255,255,.07)" : "rgba(255,255,255,.02)";
+    g.fillRect(x0, y0, x1 - x0, y1 - y0);
+    if (s.starts_at === "content") {        // a part of a shot: a dotted mark
+      g.strokeStyle = "#888"; g.setLineDash([2, 3]);
+      g.beginPath(); g.moveTo(x0, y0); g.lineTo(x0, y1); g.stroke(); g.setLineDash([]);
+    }
+    const label = [s.label, `shot ${s.number}`, String(s.number)].find((t) => g.measureText(t).width + 8 < x1 - x0);
+    if (label) { g.fillStyle = "#bbb"; g.fillText(label, x0 + 4, y0 + 2); }
+  });
+  g.textBaseline = "bottom";
+  for (const t of planLine.cuts) {
+    const x = tlXY(t, 0)[0];
+    g.strokeStyle = "#f90"; g.lineWidth = 2; g.setLineDash([5, 3]);
+    g.beginPath(); g.moveTo(x, y0); g.lineTo(x, y1); g.stroke(); g.setLineDash([]); g.lineWidth = 1;
+    g.fillStyle = "#f90"; g.fillText("cut", x + 4, y1 - 2);
+  }
 }
 
 // -- the λ dial -----------------------------------------------------------------------------
@@ -221,7 +352,7 @@ function dialEvents() {
     const moved = d[drag]; setDirs(d); drag = editedDirs().indexOf(moved);
     drawDial();
   });
-  cv.addEventListener("pointerup", () => { if (drag >= 0) { drag = -1; refresh(); } });
+  cv.addEventListener("pointerup", () => { if (drag >= 0) { drag = -1; commit(); refresh(); } });
   cv.addEventListener("dblclick", (e) => {
     const [x, y] = pos(e), i = near(x, y), d = editedDirs().slice();
     if (i >= 0) d.splice(i, 1);
@@ -230,9 +361,9 @@ function dialEvents() {
       if (d.some(([a]) => a === p[0])) return;
       d.push(p);
     }
-    setDirs(d); refresh();
+    setDirs(d); commit(); refresh();
   });
-  $("clearDirs").addEventListener("click", () => { setDirs([]); refresh(); });
+  $("clearDirs").addEventListener("click", () => { setDirs([]); commit(); refresh(); });
 }
 
 // -- the timeline ---------------------------------------------------------------------------
@@ -264,6 +395,7 @@ function drawTimeline() {
   const cv = $("timeline"), g = cv.getContext("2d");
   cv.width = cv.clientWidth || 600;
   g.clearRect(0, 0, cv.width, cv.height);
+  drawShots(g, cv);
   g.font = "12px sans-serif"; g.lineWidth = 1;
   // λ axis
   g.textAlign = "right"; g.textBaseline = "middle";
@@ -302,6 +434,7 @@ function drawTimeline() {
   g.textAlign = "left"; g.textBaseline = "middle";
   let lx = cv.width - TL.right;
   const items = legend.map(([t, j]) => ["line", t, j]).concat([["key", "key"], ["now", "frame"]]);
+  if (planLine && planLine.cuts.length) items.push(["cut", "cut"]);
   for (const it of items.reverse()) {
     const w = g.measureText(it[1]).width + 26, y = 9;
     lx -= w + 10;
@@ -311,6 +444,9 @@ function drawTimeline() {
       g.setLineDash([]); g.lineWidth = 1;
     } else if (it[0] === "key") {
       g.fillStyle = "#fc6"; g.beginPath(); g.arc(lx + 10, y, 5, 0, 2 * Math.PI); g.fill();
+    } else if (it[0] === "cut") {
+      g.strokeStyle = "#f90"; g.lineWidth = 2; g.setLineDash([5, 3]);
+      g.beginPath(); g.moveTo(lx + 10, 2); g.lineTo(lx + 10, 16); g.stroke(); g.setLineDash([]); g.lineWidth = 1;
     } else {
       g.strokeStyle = "#f55"; g.beginPath(); g.moveTo(lx + 10, 2); g.lineTo(lx + 10, 16); g.stroke();
     }
@@ -355,20 +491,20 @@ function timelineEvents() {
     S.keys[drag].time = tt; S.keys[drag].lambda = l; S.frame = f; S.lambda = l;
     syncControls(); drawTimeline();
   });
-  cv.addEventListener("pointerup", () => { if (drag >= 0) { drag = -1; sortKeys(); refresh(); } });
+  cv.addEventListener("pointerup", () => { if (drag >= 0) { drag = -1; sortKeys(); commit(); refresh(); } });
   $("addKey").addEventListener("click", () => {
     const t = Math.round(seconds(S.frame) * 1e6) / 1e6;
     const i = S.keys.findIndex((k) => k.time === t);
     const key = { time: t, lambda: S.lambda, directions: editedDirs().map((d) => d.slice()) };
     if (i >= 0) S.keys[i] = key; else S.keys.push(key);
-    sortKeys(key); refresh();
+    sortKeys(key); commit(); refresh();
   });
   $("delKey").addEventListener("click", () => {
     if (S.selected < 0) return;
-    S.keys.splice(S.selected, 1); select(-1); refresh();
+    S.keys.splice(S.selected, 1); select(-1); commit(); refresh();
   });
   $("smoothing").addEventListener("change", (e) => {
-    S.smoothing = Math.max(0, +e.target.value || 0); refresh();
+    S.smoothing = Math.max(0, +e.target.value || 0); commit(); refresh();
   });
 }
 function sortKeys(keep) {
@@ -466,6 +602,9 @@ function setupControls() {
   S.frame = Math.floor((i.frames || 1) / 2);
   $("saveTarget").textContent = i.save ? `→ ${i.save}` : "(start with --save FILE to save)";
   $("save").disabled = !i.save;
+  $("presetTarget").textContent = i.preset ? `→ ${i.preset}` : "(start with --save-preset FILE.toml)";
+  $("savePreset").disabled = !i.preset;
+  if (!i.plan) $("usePlan").title = "start with --plan to use the plan's keys";
   $("planOn").disabled = !i.plan;
   if (!i.plan) $("planMsg").textContent = "start with --plan for the plan's detections";
 
@@ -477,6 +616,7 @@ function setupControls() {
     if (S.selected >= 0) S.keys[S.selected].lambda = S.lambda;
     syncControls(); refresh();
   });
+  $("lambda").addEventListener("change", commit);   // a key's λ: one edit per gesture
   $("useMu").addEventListener("change", (e) => { S.useMu = e.target.checked; syncControls(); refresh(); });
   $("mu").addEventListener("input", (e) => { S.mu = +e.target.value; syncControls(); refresh(); });
   $("framing").addEventListener("change", (e) => { S.framing = e.target.value; refresh(); });
@@ -496,6 +636,17 @@ function setupControls() {
       $("save").dataset.saved = r.saved;
     } catch (e) { status(e.message, true); }
   });
+  $("savePreset").addEventListener("click", async () => {
+    const body = lambdaParams();
+    if (body.keys) body.keys = S.keys;
+    try {
+      const r = await api("/api/preset", body);
+      status(`saved the preset (${r.lambda}) to ${r.saved}`);
+      $("savePreset").dataset.saved = r.saved;
+    } catch (e) { status(e.message, true); }
+  });
+  $("play").addEventListener("click", () => setPlaying(!P.on));
+  $("usePlan").addEventListener("click", usePlan);
   $("copy").addEventListener("click", () => {
     const t = $("command").textContent;
     if (navigator.clipboard) navigator.clipboard.writeText(t).then(() => status("copied"), () => {});
@@ -508,7 +659,8 @@ async function main() {
   loadCorrected = loader($("corrected"));
   loadOriginal = loader($("original"));
   try { S.info = await api("/api/info"); } catch (e) { status(e.message, true); return; }
-  setupControls(); dialEvents(); timelineEvents(); syncControls(); refresh();
+  setupControls(); dialEvents(); timelineEvents(); historyEvents(); syncControls(); refresh();
+  loadPlanTimeline();
   document.body.dataset.ready = "1";
 }
 main();
