@@ -15,13 +15,13 @@ from zbvideo.studio import StudioServer, make_server, open_studio
 @contextmanager
 def running_studio(clip: Path, hfov: float | str, save: Path | None = None,
                    plan: bool = False, preset: Path | None = None,
-                   settings: dict[str, Any] | None = None,
+                   settings: dict[str, Any] | None = None, overwrite: bool = False,
                    ) -> Iterator[tuple[StudioServer, io.StringIO]]:
     """Open ``clip`` at ``--hfov hfov`` (with ``--save save``, ``--plan``,
-    ``--save-preset preset`` and further ``settings``) and serve it until the block ends;
-    yields the server and its refusal log."""
+    ``--save-preset preset``, ``--overwrite`` and further ``settings``) and serve it until
+    the block ends; yields the server and its refusal log."""
     session = open_studio(clip, {"hfov": float(hfov), **(settings or {})}, save=save,
-                          preset=preset, flags=["--hfov", str(hfov)])
+                          preset=preset, overwrite=overwrite, flags=["--hfov", str(hfov)])
     log = io.StringIO()
     server = make_server(session, "127.0.0.1", 0, plan=plan, log=log)
     th = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05},

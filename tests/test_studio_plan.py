@@ -199,3 +199,42 @@ def test_frame_items_conversion_and_the_shot_rule() -> None:
     assert nearest_frame(ev, 0.5) is fr           # a tie goes to the earlier frame
     assert nearest_frame(ev, 5.0) is frames[2]
     assert nearest_frame(Evidence("x", 1, 1, [1, 1], 0), 0.0) is None
+
+
+def test_the_timeline_gets_the_plans_keys_shots_and_cuts(planned, clip: Path) -> None:
+    """``/api/plan/timeline``: the plan's Keyframes as the page's keys (what *use the plan*
+    loads), its shots with their start and end, and the cuts (the times of the shots a
+    cut starts)."""
+    server, _ = planned
+    status, body = request(server, "GET", "/api/plan/timeline")
+    assert status == 200
+    data = json.loads(body)
+    assert data["available"] is True, data
+    result = server.overlay().result
+    kf = result.keyframes
+    assert [k["time"] for k in data["keys"]] == [round(float(k.time), 6) for k in kf.keys]
+    assert [k["lambda"] for k in data["keys"]] == [k.lam for k in kf.keys]
+    assert [[tuple(d) for d in k["directions"]] for k in data["keys"]] == \
+        [list(k.directions) for k in kf.keys]
+    ev = result.evidence
+    assert [(s["number"], s["start"], s["end"], s["starts_at"]) for s in data["shots"]] == \
+        [(s.number, s.start_s, s.end_s, s.starts_at) for s in ev.shots]
+    assert data["cuts"] == [0.6]  # the cut at frame 6 of 10 fps
+    assert all(s["label"].startswith(f"shot {s['number']} (λ ") for s in data["shots"])
+    assert "2 shots, 1 cut" in data["message"]
+    # The page's keys, as sent back, are valid keys of the studio (they make a track).
+    status, _ = request(server, "POST", "/api/curves",
+                        body=json.dumps({"t": "0", "keys": data["keys"]}).encode(),
+                        headers={"Content-Type": "application/json"})
+    assert status == 200
+
+
+def test_without_plan_the_timeline_says_not_available(unplanned) -> None:
+    server, _ = unplanned
+    status, body = request(server, "GET", "/api/plan/timeline")
+    assert status == 200
+    assert json.loads(body) == {"available": False, "message": "start the studio with --plan "
+                                                               "to use the plan's keys"}
+    assert server._overlay is None
+    status, _ = request(server, "GET", "/api/plan/timeline?t=0")
+    assert status == 400

@@ -37,9 +37,10 @@ def constant_lambda(keys: Sequence[Any]) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``{"lambda": λ}`` when no key gives a direction, else ``{"lambda_at":
-        LambdaField}`` (each key's λ at every direction any key gives; a key lacking a
-        direction uses its global λ there, as the keyframe format says).
+        ``{"lambda": λ}`` when no key gives a direction (or all directions have one
+        λ), else ``{"lambda_at": LambdaField}`` (each key's λ at every direction any key
+        gives; a key lacking a direction uses its global λ there, as the keyframe format
+        says).
 
     Raises
     ------
@@ -59,7 +60,7 @@ def constant_lambda(keys: Sequence[Any]) -> dict[str, Any]:
                 f"the keys vary over time (λ{where} differs at {k.time:g} s from the first "
                 "key): a preset holds one λ, one λ per direction or one μ; make the keys "
                 "equal, or delete them, or save the keys as a keyframe file instead")
-    if not union:
+    if not union or len(set(first)) == 1:
         return {"lambda": float(first[0])}
     return {"lambda_at": LambdaField.from_pairs(list(zip(union, first, strict=True)))}
 
