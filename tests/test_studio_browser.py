@@ -28,6 +28,7 @@ from media import make_clip
 from studio_support import running_studio
 
 from zbvideo.keyframes import Keyframes
+from zbvideo.presets import load_preset_file
 
 if not have_browser():
     if os.environ.get("ZBVIDEO_REQUIRE_BROWSER"):  # set by .ci/run, which installs them
@@ -38,6 +39,7 @@ if not have_browser():
 
 from selenium.webdriver.common.action_chains import ActionChains
 from selenium.webdriver.common.by import By
+from selenium.webdriver.common.keys import Keys
 from selenium.webdriver.support.ui import WebDriverWait
 
 HFOV = "120"
@@ -53,7 +55,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture()
 def page(clip: Path, tmp_path: Path) -> Iterator[tuple[object, object, Path, io.StringIO]]:
     save = tmp_path / "keys.toml"
-    with running_studio(clip, HFOV, save) as (server, log):
+    with running_studio(clip, HFOV, save, preset=tmp_path / "camera.toml") as (server, log):
         driver = chrome(tmp_path / "chrome")
         try:
             driver.get(server.url)
@@ -257,3 +259,170 @@ def test_the_view_is_progressive(page) -> None:
     assert first["fmt"] == "jpeg" and first["size"] == f"{round(w / 2)}x{round(h / 2)}"
     assert "fmt" not in exact
     assert "refused" not in log.getvalue()
+
+
+def go_to(driver: object, n: int) -> None:
+    """Type frame ``n`` into the frame box (as a user would, then Enter's change)."""
+    frame_num = driver.find_element(By.ID, "frameNum")
+    frame_num.clear()
+    frame_num.send_keys(str(n))
+    driver.execute_script("arguments[0].dispatchEvent(new Event('change'))", frame_num)
+
+
+def ctrl(driver: object, key: str, shift: bool = False) -> None:
+    """Press Ctrl+KEY (Ctrl+Shift+KEY) on the page's body (real key events)."""
+    driver.find_element(By.TAG_NAME, "header").click()  # focus out of any input
+    a = ActionChains(driver).key_down(Keys.CONTROL)
+    if shift:
+        a = a.key_down(Keys.SHIFT)
+    a = a.send_keys(key)
+    if shift:
+        a = a.key_up(Keys.SHIFT)
+    a.key_up(Keys.CONTROL).perform()
+
+
+def test_play_steps_to_the_end_showing_the_rate(page) -> None:
+    """Play asks for each next frame when the last one arrived, shows the rate, stops at
+    the last frame (and then the exact PNG of it)."""
+    driver, _, _, log = page
+    go_to(driver, 16)
+    shown(driver)
+    driver.execute_script("performance.clearResourceTimings()")
+    driver.find_element(By.ID, "play").click()
+    assert driver.find_element(By.TAG_NAME, "body").get_attribute("data-playing") == "1"
+    assert "pause" in driver.find_element(By.ID, "play").text
+    WebDriverWait(driver, 60, poll_frequency=0.05).until(
+        lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-playing") == "")
+    assert driver.execute_script("return S.frame") == 23
+    assert driver.find_element(By.ID, "frameNum").get_attribute("value") == "23"
+    assert driver.find_element(By.ID, "fps").get_attribute("data-shown") == "8"  # 16..23
+    fps = driver.find_element(By.ID, "fps").text
+    assert fps.endswith(" fps") and float(fps.split()[0]) > 0
+    assert "play" in driver.find_element(By.ID, "play").text
+    src = shown(driver)
+    assert f"t={23}%2F24" in src or "t=23/24" in src
+    names = driver.execute_script(
+        "return performance.getEntriesByType('resource').map((e) => e.name)"
+        ".filter((n) => n.includes('/api/frame') && !n.includes('original=1'))")
+    times = [parse_qs(urlsplit(n).query)["t"][0] for n in names]
+    played = [t for t, n in zip(times, names, strict=True) if "fmt=jpeg" in n]
+    assert played == [f"{i}/24" for i in range(16, 24)]  # each frame once, in order
+    # Pause in the middle: play from frame 2, pause at once; it stops where it is.
+    go_to(driver, 2)
+    driver.find_element(By.ID, "play").click()
+    driver.find_element(By.ID, "play").click()
+    WebDriverWait(driver, 30).until(
+        lambda d: d.find_element(By.TAG_NAME, "body").get_attribute("data-playing") == "")
+    assert 2 <= driver.execute_script("return S.frame") < 23
+    assert "refused" not in log.getvalue()
+
+
+def test_undo_and_redo_key_edits(page) -> None:
+    driver, _, _, log = page
+    keys = lambda: driver.execute_script("return S.keys")  # noqa: E731
+    history = lambda: driver.find_element(By.TAG_NAME, "body").get_attribute(  # noqa: E731
+        "data-history")
+    assert history() == "0/0"
+    assert driver.find_element(By.ID, "undo").get_attribute("disabled")
+    go_to(driver, 3)
+    drag_slider(driver, "lambda", 0.25)
+    driver.find_element(By.ID, "addKey").click()
+    go_to(driver, 18)
+    drag_slider(driver, "lambda", 0.9)
+    driver.find_element(By.ID, "addKey").click()
+    two = keys()
+    assert len(two) == 2 and history() == "2/0"
+    ctrl(driver, "z")
+    assert keys() == two[:1] and history() == "1/1"
+    ctrl(driver, "z", shift=True)
+    assert keys() == two and history() == "2/0"
+    # λ of the selected key, changed with the slider: one edit, undone as one.
+    driver.execute_script("select(1); refresh();")
+    drag_slider(driver, "lambda", 0.4)
+    moved = keys()
+    assert moved[1]["lambda"] != two[1]["lambda"] and history() == "3/0"
+    driver.find_element(By.ID, "undo").click()
+    assert keys() == two
+    driver.find_element(By.ID, "redo").click()
+    assert keys() == moved
+    # A direction on the dial (the global directions are undoable too), then delete a key.
+    dial = driver.find_element(By.ID, "dial")
+    driver.execute_script("select(-1)")
+    ActionChains(driver).move_to_element_with_offset(dial, 0, -60).double_click().perform()
+    assert len(driver.execute_script("return S.dirs")) == 1
+    ctrl(driver, "z")
+    assert driver.execute_script("return S.dirs") == []
+    driver.execute_script("select(0)")
+    driver.find_element(By.ID, "delKey").click()
+    assert keys() == moved[1:]
+    ctrl(driver, "z")
+    assert keys() == moved
+    ctrl(driver, "y")
+    assert keys() == moved[1:]
+    assert not driver.find_element(By.ID, "redo").is_enabled()
+    shown(driver)
+    assert "refused" not in log.getvalue()
+
+
+def test_save_as_preset_from_the_page(page, tmp_path: Path) -> None:
+    driver, _, _, log = page
+    preset = tmp_path / "camera.toml"
+    assert driver.find_element(By.ID, "presetTarget").text == "→ camera.toml"
+    drag_slider(driver, "lambda", 0.7)
+    lam = float(driver.find_element(By.ID, "lambda").get_attribute("value"))
+    shown(driver)
+    driver.find_element(By.ID, "savePreset").click()
+    WebDriverWait(driver, 30).until(
+        lambda d: d.find_element(By.ID, "savePreset").get_attribute("data-saved"))
+    p = load_preset_file(preset)
+    assert p.settings["lambda"] == lam and p.settings["hfov"] == float(HFOV)
+    assert "saved the preset" in driver.find_element(By.ID, "status").text
+    # Keys that vary over time: refused, said on the page, the file kept.
+    before = preset.read_bytes()
+    go_to(driver, 3)
+    driver.find_element(By.ID, "addKey").click()
+    go_to(driver, 18)
+    drag_slider(driver, "lambda", 0.1)
+    driver.find_element(By.ID, "addKey").click()
+    driver.find_element(By.ID, "savePreset").click()
+    WebDriverWait(driver, 30).until(
+        lambda d: "vary over time" in d.find_element(By.ID, "status").text)
+    assert driver.find_element(By.ID, "status").get_attribute("class") == "error"
+    assert preset.read_bytes() == before
+    assert len([ln for ln in log.getvalue().splitlines() if " refused 400 " in ln]) == 1
+
+
+def test_use_the_plan_and_its_shots_on_the_timeline(tmp_path: Path) -> None:
+    from test_studio_plan import HFOV as PLAN_HFOV
+    from test_studio_plan import two_shot_clip
+
+    clip = two_shot_clip(tmp_path / "scene.mkv")
+    with running_studio(clip, PLAN_HFOV, plan=True) as (server, log):
+        driver = chrome(tmp_path / "chrome")
+        try:
+            driver.get(server.url)
+            WebDriverWait(driver, 120).until(
+                lambda d: d.find_element(By.ID, "usePlan").is_enabled())
+            line = driver.execute_script("return planLine")
+            assert [s["number"] for s in line["shots"]] == [1, 2]
+            assert line["cuts"] == [0.6]
+            # The cut is drawn: an orange mark at its x on the timeline (the frame shown,
+            # whose red mark would be there too, moved to the start).
+            go_to(driver, 0)
+            x, y = driver.execute_script("const [x] = tlXY(0.6, 0); return [Math.round(x), "
+                                         "Math.round(TL.top + 30)];")
+            rgba = driver.execute_script(
+                "return [...document.getElementById('timeline').getContext('2d')"
+                ".getImageData(arguments[0] - 1, arguments[1], 3, 16).data];", x, y)
+            assert any(rgba[i] > 200 and 100 < rgba[i + 1] < 180 and rgba[i + 2] < 60
+                       and rgba[i + 3] > 200 for i in range(0, len(rgba), 4)), rgba
+            driver.find_element(By.ID, "usePlan").click()
+            assert driver.execute_script("return S.keys") == line["keys"]
+            assert driver.find_element(By.TAG_NAME, "body").get_attribute("data-history") \
+                == "1/0"
+            shown(driver)
+            ctrl(driver, "z")
+            assert driver.execute_script("return S.keys") == []
+            assert "refused" not in log.getvalue()
+        finally:
+            driver.quit()

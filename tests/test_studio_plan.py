@@ -43,12 +43,16 @@ def _scene(dirs: tuple, top: tuple, bottom: tuple) -> Scene:
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """12 frames at 10 fps, FFV1: 6 of two spheres between striped floor and ceiling,
     then a cut to 6 of one sphere over a striped floor under a dark sky."""
+    return two_shot_clip(tmp_path_factory.mktemp("studio_plan") / "scene.mkv")
+
+
+def two_shot_clip(path: Path) -> Path:
+    """Write the two-shot clip (see :func:`clip`) to ``path`` (``.mkv``)."""
     a = _scene(((-48.0, 0.0), (50.0, 2.0)), (1.2, 1.6, 2.2), (1.3, 1.8, 2.6)) \
         .render(W, H, HFOV, ss=1).image
     b = Scene((Sphere.at_direction(-10, 20, 3, 0.4, (0.9, 0.8, 0.1)),), wall=None,
               sky=(0.2, 0.25, 0.3), planks=(Plank(-1.0, (1.2, 1.7)),)) \
         .render(W, H, HFOV, ss=1).image
-    path = tmp_path_factory.mktemp("studio_plan") / "scene.mkv"
     with av.open(str(path), "w") as c:
         st = c.add_stream("ffv1", rate=FPS)
         st.width, st.height, st.pix_fmt = W, H, "yuv420p"
