@@ -1,8 +1,8 @@
 """Take the README's screenshot of the studio (docs/studio.png), headless.
 
 Renders the demo's wide-angle pan (:func:`zbvideo.demo.render_demo_video`, small),
-opens it in the studio with two keys and a direction, turns the straight-line grid
-on, and saves the browser's screenshot reduced to a 256-colour PNG (kept under
+opens it in the studio (with ``--plan``, so the timeline shows the plan's shots) with
+two keys and a direction, turns the straight-line grid on, and saves the browser's screenshot reduced to a 256-colour PNG (kept under
 300 KB). Needs what the browser test needs (tests/browser.py). Run from the
 repository root::
 
@@ -36,9 +36,9 @@ def main(out: str, width: int = 1280, height: int = 800, heat: str = "") -> int:
     with tempfile.TemporaryDirectory() as tmp:
         files = render_demo_video(Path(tmp) / "demo", size=(640, 360), frames=24)["files"]
         session = open_studio(files["wide"], {"hfov": 120.0}, save=Path(tmp) / "keys.toml",
-                              flags=["--hfov", "120"])
+                              preset=Path(tmp) / "camera.toml", flags=["--hfov", "120"])
         session.keys = (Key(0.2, 0.0), Key(0.7, 0.6, ((0.0, 0.9), (180.0, 0.3))))
-        server = make_server(session, "127.0.0.1", 0, log=io.StringIO())
+        server = make_server(session, "127.0.0.1", 0, plan=True, log=io.StringIO())
         th = threading.Thread(target=server.serve_forever, daemon=True)
         th.start()
         driver = chrome(Path(tmp) / "chrome", width, height)
@@ -58,7 +58,7 @@ def main(out: str, width: int = 1280, height: int = 800, heat: str = "") -> int:
                 return bool(d.execute_script(
                     "return ['corrected', 'original'].every((id) => { const i = "
                     "document.getElementById(id); return i.complete && i.naturalWidth > 0 "
-                    "&& i.dataset.loaded === i.src; }) && S.curve !== null;"))
+                    "&& i.dataset.loaded === i.src; }) && S.curve !== null && planLine !== null;"))
 
             WebDriverWait(driver, 60).until(settled)
             fits = driver.execute_script(
