@@ -2,9 +2,9 @@
 
 Renders the demo's wide-angle pan (:func:`zbvideo.demo.render_demo_video`, small),
 opens it in the studio (with ``--plan``, so the timeline shows the plan's shots) with
-two keys and a direction, turns the straight-line grid on, and saves the browser's screenshot reduced to a 256-colour PNG (kept under
-300 KB). Needs what the browser test needs (tests/browser.py). Run from the
-repository root::
+two keys and a direction, turns the straight-line grid on, and saves the browser's
+screenshot reduced to a 256-colour PNG (kept under 300 KB). Needs what the browser
+test needs (tests/browser.py). Run from the repository root::
 
     .venv/bin/python tests/studio_shot.py docs/studio.png
 """

@@ -450,6 +450,7 @@ def test_studio_help_lists_its_flags() -> None:
     r = subprocess.run([*ZBVIDEO, "studio", "-h"], capture_output=True, text=True, check=False,
                        timeout=60)
     assert r.returncode == 0
-    for flag in ("--save", "--port", "--bind", "--plan", "--keyframes", "--lambda"):
+    for flag in ("--save", "--save-preset", "--port", "--bind", "--plan", "--keyframes",
+                 "--lambda"):
         assert flag in r.stdout
     assert sys.executable

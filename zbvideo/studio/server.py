@@ -6,9 +6,9 @@ name (the ``Host`` header is checked, so a DNS name rebound to this machine is
 refused) and carry the session's token (``?token=``, the ``X-Studio-Token``
 header, or the cookie the page gets when first loaded). The client never names a
 file: the routes are a fixed table, unknown parameters are refused, and the only
-files written are the ``--save`` and ``--save-preset`` paths the command line gave. Request bodies are
-size-limited, JSON nesting is limited to :data:`MAX_DEPTH`. A bad request gets a
-4xx answer and one line on stderr; it never stops the server.
+files written are the ``--save`` and ``--save-preset`` paths the command line gave.
+Request bodies are size-limited, JSON nesting is limited to :data:`MAX_DEPTH`. A bad
+request gets a 4xx answer and one line on stderr; it never stops the server.
 
 Cross-site requests. A cookie cannot be scoped to a port, so a browser sends the
 token cookie along with requests made by any page served from this machine's
