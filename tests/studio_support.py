@@ -34,3 +34,21 @@ def running_studio(clip: Path, hfov: float | str, save: Path | None = None,
         server.server_close()
         session.close()
         th.join(5)
+
+
+def small_clip(directory: Path) -> Path:
+    """The studio tests' clip: 1 s, 24 fps, 160x120 H.264, a keyframe every 6 frames."""
+    from media import make_clip
+
+    p = directory / "clip.mp4"
+    make_clip(p, size=(160, 120), n_frames=24, rate=24, gop=6)
+    return p
+
+
+@contextmanager
+def studio_with_save(clip: Path, hfov: float | str, tmp_path: Path
+                     ) -> Iterator[tuple[StudioServer, io.StringIO, Path]]:
+    """A running server for ``clip``, its refusal log and its --save path."""
+    save = tmp_path / "keys.toml"
+    with running_studio(clip, hfov, save) as (server, log):
+        yield server, log, save

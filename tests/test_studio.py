@@ -29,8 +29,7 @@ import pytest
 from conftest import ZBVIDEO
 from hypothesis import given
 from hypothesis import strategies as st
-from media import make_clip
-from studio_support import running_studio
+from studio_support import small_clip, studio_with_save
 
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.keyframes import Keyframes
@@ -50,18 +49,15 @@ HFOV = "120"
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 1 s, 24 fps, 160x120 H.264 clip (keyframe every 6 frames)."""
-    p = tmp_path_factory.mktemp("studio") / "clip.mp4"
-    make_clip(p, size=(160, 120), n_frames=24, rate=24, gop=6)
-    return p
+    """The studio tests' 1 s 160x120 clip."""
+    return small_clip(tmp_path_factory.mktemp("studio"))
 
 
 @pytest.fixture()
 def studio(clip: Path, tmp_path: Path) -> Iterator[tuple[StudioServer, io.StringIO, Path]]:
     """A running server (its refusal log, its --save path)."""
-    save = tmp_path / "keys.toml"
-    with running_studio(clip, HFOV, save) as (server, log):
-        yield server, log, save
+    with studio_with_save(clip, HFOV, tmp_path) as running:
+        yield running
 
 
 def request(server: StudioServer, method: str, path: str, *, token: bool | str = True,

@@ -26,8 +26,7 @@ from pathlib import Path
 
 import pytest
 from conftest import ZBVIDEO
-from media import make_clip
-from studio_support import running_studio
+from studio_support import running_studio, small_clip, studio_with_save
 
 import zbvideo.studio.server as server_mod
 from zbvideo.studio import open_studio
@@ -40,17 +39,15 @@ KEYS = [{"time": 0, "lambda": 0.5}]
 
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 1 s, 24 fps, 160x120 H.264 clip."""
-    p = tmp_path_factory.mktemp("studio_sec") / "clip.mp4"
-    make_clip(p, size=(160, 120), n_frames=24, rate=24, gop=6)
-    return p
+    """The studio tests' 1 s 160x120 clip."""
+    return small_clip(tmp_path_factory.mktemp("studio_sec"))
 
 
 @pytest.fixture()
 def studio(clip: Path, tmp_path: Path) -> Iterator[tuple[StudioServer, io.StringIO, Path]]:
-    save = tmp_path / "keys.toml"
-    with running_studio(clip, HFOV, save) as (server, log):
-        yield server, log, save
+    """A running server (its refusal log, its --save path)."""
+    with studio_with_save(clip, HFOV, tmp_path) as running:
+        yield running
 
 
 def ask(server: StudioServer, method: str, path: str, headers: dict[str, str],
