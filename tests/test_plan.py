@@ -149,8 +149,8 @@ def test_plan_beats_every_global_lambda(plans: list) -> None:
 @pytest.mark.xfail(strict=True, reason="issue 20's combined error <= 0.6 is not reached on "
                    "these layouts within the smoothness bound: objects left and right, lines "
                    "up and down need λ's second harmonic, and within the bound the best such "
-                   "field found by a search over 8 keys scores 0.52-0.60; the plan 0.60, "
-                   "0.59 and 0.62")
+                   "field found by a search over 8 keys scores 0.52-0.60; the plan 0.59, "
+                   "0.59 and 0.62 (140°)")
 def test_plan_combined_error_at_most_0_6_with_a_second_harmonic(plans: list) -> None:
     assert all(_combined(lay, res.static_field) <= 0.6
                for lay, res in zip(LAYOUTS, plans, strict=True))
@@ -521,7 +521,7 @@ def held_out_plans() -> list:
 
 def test_held_out_scenes(held_out_plans: list) -> None:
     """Held-out scenes: with lines and objects the plan beats every constant λ by at least
-    0.2 (measured: 0.59 and 0.62 against 0.93 and 0.89); with one kind it is within 0.05 of
+    0.2 (measured: 0.61 and 0.63 against 0.93 and 0.89); with one kind it is within 0.05 of
     the best constant λ (the issue's bound for such scenes)."""
     for lay, f in zip(HELD_OUT, held_out_plans, strict=True):
         planned = _combined(lay, f)
@@ -534,7 +534,7 @@ def test_held_out_scenes(held_out_plans: list) -> None:
 
 @pytest.mark.xfail(strict=True, reason="issue 20's combined error <= 0.6 is not reached on the "
                    "held-out scenes with one sphere and lines crossing the whole picture: "
-                   "0.59 and 0.62 (lowering λ towards the sphere bends every line's end "
+                   "0.61 and 0.63 (lowering λ towards the sphere bends every line's end "
                    "there)")
 def test_held_out_combined_error_at_most_0_6(held_out_plans: list) -> None:
     assert all(_combined(lay, f) <= 0.6 for lay, f in zip(HELD_OUT, held_out_plans, strict=True)

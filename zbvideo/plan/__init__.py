@@ -62,7 +62,7 @@ _MAX_SEGMENTS = 96
 _MAX_OBJECTS = 64
 #: Largest roughness ratio of a chosen field at the analysis size (the descent keeps
 #: :data:`zbvideo.plan.score.BOUND` on a coarser grid; the ratio grows slightly with size).
-_FINAL_BOUND = 0.97
+_FINAL_BOUND = 0.95
 #: Largest rate of change of λ within a shot (per second).
 MAX_RATE = 0.5
 #: L1 distance of evidence signatures (of at most 4) that counts as a content change.

@@ -453,7 +453,7 @@ class Problem:
         phases is skipped unchecked."""
         phi = np.radians(np.asarray(angles))
         grid = [(c, a1, p1, a2, p2)
-                for c in np.linspace(0.0, 1.0, 21)
+                for c in np.linspace(0.0, 1.0, 11)
                 for a1 in (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
                 for p1 in (np.arange(0.0, 360.0, 45.0) if a1 else (0.0,))
                 for a2 in (0.0, 0.1, 0.2, 0.3)
