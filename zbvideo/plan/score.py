@@ -408,7 +408,7 @@ class Problem:
         if cur > const_cost * (1.0 - _PER_DIRECTION_GAIN) or np.ptp(vals) < 0.1:
             f = LambdaField.constant(best_c)
             return Choice(f, const_cost, const_cost, best_c)
-        if self.roughness is not None:
+        if self.roughness is not None and self._ratio(angles, vals) > BOUND:
             vals, cur = self._bounded(angles, vals, best_c)
             if cur > const_cost * (1.0 - _PER_DIRECTION_GAIN) or np.ptp(vals) < 0.1:
                 f = LambdaField.constant(best_c)
@@ -492,7 +492,7 @@ class Problem:
         if np.ptp(vals) < 1e-6 or self._ratio(angles, vals) <= BOUND:
             return vals
         lo, hi = 0.0, 1.0
-        for _ in range(7):
+        for _ in range(5):
             mid = (lo + hi) / 2
             if self._ratio(angles, centre + mid * (vals - centre)) <= BOUND:
                 lo = mid
