@@ -53,7 +53,7 @@ _PER_DIRECTION_GAIN = 0.1
 #: below 1 so the bound also holds at full size.
 BOUND = 0.95
 #: Bound checks of the smooth family's cheapest fields (cheapest first).
-_FAMILY_CHECKS = 40
+_FAMILY_CHECKS = 20
 #: Bound checks per key and pass of the bounded descent.
 _CHECKS = 2
 #: Harmonics of λ(φ) kept when a descended field is smoothed (0 is the mean).
