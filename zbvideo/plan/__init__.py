@@ -242,8 +242,7 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
     (``people=False`` leaves out the face and people detectors, the costliest)."""
     import cv2
 
-    from zbvideo.plan import detect
-    from zbvideo.plan.lenshint import curved_edges
+    from zbvideo.plan import detect, lenshint
 
     plane = views.plane
     lv, sv = views.lines, views.shapes
@@ -252,8 +251,12 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
     segments: list[Segment] = []
     objects: list[SceneObject] = []
     straight = 0
-    pieces = [c for raw in detect.line_segments(gray, min_fraction=_MIN_PIECE)
-              if (c := _clip_segment(lv, *(float(v) for v in raw), _MIN_PIECE)) is not None]
+    # One LSD run for both: the lens hint's short segments, and the pieces of lines.
+    raw = detect.line_segments(gray, min_fraction=lenshint.MIN_SEGMENT)
+    long_enough = np.hypot(raw[:, 2] - raw[:, 0], raw[:, 3] - raw[:, 1]) \
+        >= _MIN_PIECE * math.hypot(*gray.shape)
+    pieces = [c for r in raw[long_enough]
+              if (c := _clip_segment(lv, *(float(v) for v in r), _MIN_PIECE)) is not None]
     for merged in _follow_lines(pieces, math.hypot(*gray.shape)):
         clipped = _clip_segment(lv, *merged)
         if clipped is None:
@@ -268,22 +271,18 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
                                                  [float(px[1]), float(py[1])]],
             length_px=float(math.hypot(x2 - x1, y2 - y1) * plane.scale),
             phi_deg=[_phi(px[0], py[0]), _phi(px[1], py[1])]))
-    curved = curved_edges(gray, lv.dist >= MARGIN, (plane.cam.cx, plane.cam.cy))
+    curved = lenshint.curved_edges(raw, gray.shape, lv.dist >= MARGIN,
+                                   (plane.cam.cx, plane.cam.cy))
     shapes = sv.picture(small)
     sgray = cv2.cvtColor(shapes, cv2.COLOR_BGR2GRAY)
     valid = sv.valid
-    found = []
-    if people:
-        found += [(d.kind, d.x, d.y, d.w, d.h, d.score) for d in detect.faces(sgray, valid)]
-        found += [(d.kind, d.x, d.y, d.w, d.h, d.score) for d in detect.people(sgray, valid)]
-    for kind, x, y, w, h, score in ((d.kind, d.x, d.y, d.w, d.h, d.score)
-                                    for d in detect.blobs(shapes, valid)):
-        cx, cy = x + w / 2, y + h / 2
-        if not any(math.hypot(cx - (a + c / 2), cy - (b + d / 2)) < max(w, h, c, d) / 2
-                   for _, a, b, c, d, _ in found):
-            found.append((kind, x, y, w, h, score))
-    for kind, x, y, w, h, score in found:
-        cx, cy = x + w / 2, y + h / 2
+    found = detect.faces(sgray, valid) + detect.people(sgray, valid) if people else []
+    for b in detect.blobs(shapes, valid):  # a blob on a face or person is that one
+        if not any(math.dist(b.centre, d.centre) < max(b.w, b.h, d.w, d.h) / 2 for d in found):
+            found.append(b)
+    for d in found:
+        x, y, w, h = d.box
+        cx, cy = d.centre
         box_u = np.array([x, x + w, x, x + w, cx])
         box_v = np.array([y, y, y + h, y + h, cy])
         if np.any(sv.distance(box_u, box_v) < MARGIN):
@@ -295,12 +294,11 @@ def _detect(small: NDArray[np.uint8], views: Views, index: int, time_s: float,
         px, py = bx[-1:], by[-1:]
         rad = sv.plane_radius(cx, cy, max(w, h) / 2)
         src = plane.to_source(px, py)[0]
-        objects.append(SceneObject(kind, [round(float(src[0]), 2), round(float(src[1]), 2)],
-                                      float(rad * plane.cam.fx * plane.scale),
-                                      [float(px[0]), float(py[0])], _phi(px[0], py[0]),
-                                      round(float(score), 4)))
+        objects.append(SceneObject(d.kind, [round(float(src[0]), 2), round(float(src[1]), 2)],
+                                   float(rad * plane.cam.fx * plane.scale),
+                                   [float(px[0]), float(py[0])], _phi(px[0], py[0]),
+                                   round(float(d.score), 4)))
     return FrameEvidence(index, time_s, 0, segments, objects, curved, straight)
-
 
 
 def _phi(x: float, y: float) -> float:
@@ -598,7 +596,7 @@ def _finish(ev: Evidence, views: Views, transform: Any,
                        else ()))
     kf = Keyframes(tuple(out), 0.0, ev.source)
     kf._check_directions()
-    ev.warnings.extend(_lens_warning(ev, plane))
+    ev.warnings.extend(_lens_warning(ev))
     return PlanResult(kf, ev, fields, comments, pictures, views, transform)
 
 
@@ -730,7 +728,7 @@ def plan_clip(path: str | Path, correction: Correction | None = None, *,
                    shots, times, pictures)
 
 
-def _lens_warning(ev: Evidence, plane: Plane) -> list[str]:
+def _lens_warning(ev: Evidence) -> list[str]:
     """One warning when the perspective pictures' long edges are curved one way."""
     from zbvideo.plan.lenshint import lens_hint
 

@@ -16,15 +16,15 @@ of at least :data:`MIN_SAGITTA` of the chord, all bowing the same way about the 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from zbvideo.plan.threadlocal import per_thread
+__all__ = ["MIN_ARCS", "MIN_CHAIN", "MIN_SAGITTA", "MIN_SEGMENT", "MIN_TURN_DEG", "curved_edges",
+           "lens_hint"]
 
-__all__ = ["MIN_ARCS", "MIN_CHAIN", "MIN_SAGITTA", "MIN_TURN_DEG", "curved_edges", "lens_hint"]
-
+#: Shortest segment linked into chains, as a fraction of the picture's diagonal.
+MIN_SEGMENT = 0.015
 #: Shortest chain counted, as a fraction of the picture's diagonal.
 MIN_CHAIN = 0.15
 #: Least total turn of a chain (degrees).
@@ -37,13 +37,6 @@ MIN_SAGITTA = 0.02
 MIN_ARCS = 5.0
 #: Largest turn at one joint (degrees) and largest gap between linked ends (× diagonal).
 _JOINT_DEG, _GAP = 25.0, 0.012
-
-
-@per_thread
-def _lsd() -> Any:
-    import cv2
-
-    return cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD)
 
 
 def _direction(seg: NDArray[np.float64]) -> float:
@@ -119,14 +112,18 @@ def _bow(chain: list[NDArray[np.float64]], centre: tuple[float, float], diag: fl
     return 1 if side_bulge != side_centre else -1
 
 
-def curved_edges(gray: NDArray[np.uint8], valid: NDArray[np.bool_] | None,
-                 centre: tuple[float, float]) -> int:
+def curved_edges(segments: NDArray[np.float64], shape: tuple[int, int],
+                 valid: NDArray[np.bool_] | None, centre: tuple[float, float]) -> int:
     """Signed count of long one-way arcs in a perspective picture.
 
     Parameters
     ----------
-    gray : numpy.ndarray of uint8, shape (H, W)
-        The plan's lines view.
+    segments : numpy.ndarray of float64, shape (n, 4)
+        ``x1, y1, x2, y2`` of the lines view's LSD segments (pixels), at least
+        :data:`MIN_SEGMENT` of the diagonal long (:func:`zbvideo.plan.detect.line_segments`
+        with that ``min_fraction``: the plan runs LSD once for lines and for this).
+    shape : (int, int)
+        ``(H, W)`` of the lines view.
     valid : numpy.ndarray of bool, shape (H, W), optional
         Pixels that show the scene (segments touching the rest are left out).
     centre : (float, float)
@@ -137,14 +134,11 @@ def curved_edges(gray: NDArray[np.uint8], valid: NDArray[np.bool_] | None,
     int
         Arcs bowing outwards (barrel) minus arcs bowing inwards (pincushion).
     """
-    found = _lsd().detect(gray)[0]
-    if found is None:
-        return 0
-    seg = found.reshape(-1, 4).astype(np.float64)
-    h, w = gray.shape
+    seg = np.asarray(segments, np.float64).reshape(-1, 4)
+    h, w = shape
     diag = math.hypot(w, h)
     length = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
-    keep = length >= 0.015 * diag
+    keep = length >= MIN_SEGMENT * diag
     if valid is not None:
         for col in ((0, 1), (2, 3)):
             u = np.clip(np.rint(seg[:, col[0]]).astype(int), 0, w - 1)

@@ -83,11 +83,6 @@ class Plane:
         return np.minimum(np.minimum(p[..., 0], w - 1 - p[..., 0]),
                           np.minimum(p[..., 1], h - 1 - p[..., 1]))
 
-    def to_plane(self, u: ArrayLikeF, v: ArrayLikeF) -> tuple[F64, F64]:
-        """Lines-view pixels → plane (focal units)."""
-        c = self.cam
-        return (np.asarray(u, np.float64) - c.cx) / c.fx, (np.asarray(v, np.float64) - c.cy) / c.fy
-
     def to_source(self, x: ArrayLikeF, y: ArrayLikeF) -> F64:
         """Plane points → source pixels (full size), shape (n, 2)."""
         return self._project(x, y, self.lens, self.scale)
