@@ -14,7 +14,7 @@ turn) on the same camera, lens, framing and output size. A constant λ is always
 
 The second difference scales as 1 / size², so the ratio of two roughnesses at one size is
 (very nearly) the same at every size: the planner measures it on a reduced grid
-(:func:`zbvideo.maps.smoothness.roughness_ratio`).
+(:func:`zbvideo.maps.smoothness.field_check`).
 
 A map **folds** where its Jacobian's determinant changes sign: two output samples then
 show the same source point from opposite sides (:func:`has_fold`).

@@ -1,13 +1,14 @@
 """The smoothness bound on a correction's map, measured on a reduced grid.
 
-:func:`roughness_ratio` is the roughness of a transformation's map
+:func:`field_check` (and :class:`Bound`, which measures the reference once for many
+fields) gives the roughness of a transformation's map
 (:func:`zbvideo.geometry.smoothness.map_roughness`) over that of the same transformation
-with the reference field ``0:0,180:1``; a field is within the bound when the ratio is at
-most 1. Both maps are built at a reduced output size (second differences scale as
-1 / size², so the ratio hardly depends on it; measured on 120°–140° pictures: at
-320 px it is 0.95–1.03 of the full-size ratio, at 240 px 0.94–1.06; the planner keeps it
-at most :data:`zbvideo.plan.score.BOUND` = 0.95 at 320 px, and the tests check the
-full-size maps).
+with the reference field ``0:0,180:1``, and whether the map folds; a field is within the
+bound when the ratio is at most 1. Both maps are built at a reduced output size (second
+differences scale as 1 / size², so the ratio hardly depends on it; measured on 120°–140°
+pictures: at 320 px it is 0.95–1.03 of the full-size ratio, at 240 px 0.94–1.06; the
+planner keeps it at most :data:`zbvideo.plan.score.BOUND` = 0.95 at 320 px, and the tests
+check the full-size maps).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from zbvideo.geometry.smoothness import REFERENCE_FIELD, has_fold, map_roughness
 from zbvideo.geometry.transform import ViewTransform
 from zbvideo.maps.static import build_grid
 
-__all__ = ["CHECK_WIDTH", "Bound", "bound_warning", "field_check", "roughness_ratio"]
+__all__ = ["CHECK_WIDTH", "Bound", "bound_warning", "field_check"]
 
 #: Output width the bound is measured at (pixels).
 CHECK_WIDTH = 320
@@ -76,9 +77,10 @@ class Bound:
         return math.inf if fold else ratio
 
 
-def roughness_ratio(tf: ViewTransform, field: LambdaField | None = None,
-                    width: int = CHECK_WIDTH) -> float:
-    """Roughness of ``tf``'s map with ``field`` over that with the reference field.
+def field_check(tf: ViewTransform, field: LambdaField | None = None,
+                width: int = CHECK_WIDTH) -> tuple[float, bool]:
+    """The roughness of ``tf``'s map with ``field`` over that with the reference field,
+    and whether the field's map folds.
 
     Parameters
     ----------
@@ -91,20 +93,8 @@ def roughness_ratio(tf: ViewTransform, field: LambdaField | None = None,
 
     Returns
     -------
-    float
-        ≥ 0; at most 1 within the bound. 0 when the reference map is affine too.
-    """
-    return field_check(tf, field, width)[0]
-
-
-def field_check(tf: ViewTransform, field: LambdaField | None = None,
-                width: int = CHECK_WIDTH) -> tuple[float, bool]:
-    """:func:`roughness_ratio` and whether the field's map folds.
-
-    Returns
-    -------
     ratio : float
-        As :func:`roughness_ratio`.
+        ≥ 0; at most 1 within the bound (0 when the reference map is affine too).
     fold : bool
         True when the map's Jacobian changes sign somewhere it shows the picture.
     """
@@ -131,8 +121,9 @@ def bound_warning(tf: ViewTransform, fields: Iterable[LambdaField], what: str,
     if not varying:
         return None
     bound = Bound(tf, min(width, tf.width))
-    worst, fold = max(bound.check(f) for f in dict.fromkeys(varying))
-    if fold:
+    checks = [bound.check(f) for f in varying]  # a key repeated is measured once
+    worst = max(ratio for ratio, _ in checks)
+    if any(fold for _, fold in checks):
         return (f"{what}: λ(φ) changes so fast between directions that the map folds "
                 "(two parts of the output show the same place): space the keys wider or make "
                 "their values closer")

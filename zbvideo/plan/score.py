@@ -186,9 +186,9 @@ class _Basis:
         return lam.reshape(shape), dlam.reshape(shape)
 
 
-def shrink_to_bound(field: LambdaField, ratio: Any, limit: float, steps: int = 6
-                    ) -> LambdaField:
-    """``field`` shrunk towards its mean until ``ratio(field) <= limit``.
+def shrink_to_bound(field: LambdaField, ratio: Any, limit: float, steps: int = 6,
+                    centre: float | None = None) -> LambdaField:
+    """``field`` shrunk towards ``centre`` (default its mean) until ``ratio(field) <= limit``.
 
     Parameters
     ----------
@@ -200,16 +200,18 @@ def shrink_to_bound(field: LambdaField, ratio: Any, limit: float, steps: int = 6
         Largest ratio accepted.
     steps : int
         Bisection steps on the shrink factor (the result is within the limit, shrunk by at
-        most ``2**-steps`` more than needed; a constant field when even that fails).
+        most ``2**-steps`` more than needed; the constant ``centre`` when even that fails).
+    centre : float, optional
+        The λ the field is shrunk towards, in [0, 1].
     """
     if field.is_constant or ratio(field) <= limit:
         return field
     v = np.asarray(field.values, np.float64)
-    mean = float(np.mean(v))
+    mean = float(np.mean(v)) if centre is None else float(centre)
 
     def at(a: float) -> LambdaField:
-        return LambdaField(field.angles_deg, tuple(float(x) for x in np.round(mean + a * (v - mean),
-                                                                             4)))
+        w = np.round(mean + a * (v - mean), 4)
+        return LambdaField(field.angles_deg, tuple(float(x) for x in w))
     lo, hi = 0.0, 1.0
     for _ in range(steps):
         mid = (lo + hi) / 2
@@ -489,16 +491,12 @@ class Problem:
         return float(self.roughness(LambdaField(angles, tuple(float(v) for v in vals))))
 
     def _shrink(self, angles: tuple[float, ...], vals: F64, centre: float) -> F64:
-        if np.ptp(vals) < 1e-6 or self._ratio(angles, vals) <= BOUND:
+        """``vals`` shrunk towards ``centre`` within :data:`BOUND` (:func:`shrink_to_bound`)."""
+        if np.ptp(vals) < 1e-6:
             return vals
-        lo, hi = 0.0, 1.0
-        for _ in range(5):
-            mid = (lo + hi) / 2
-            if self._ratio(angles, centre + mid * (vals - centre)) <= BOUND:
-                lo = mid
-            else:
-                hi = mid
-        return np.round(centre + lo * (vals - centre), 4)
+        f = shrink_to_bound(LambdaField(angles, tuple(float(v) for v in vals)),
+                            self.roughness, BOUND, steps=5, centre=centre)
+        return np.full(len(angles), f.values[0]) if f.is_constant else np.asarray(f.values)
 
     def _bounded_descent(self, angles: tuple[float, ...], vals: F64, cost: float
                          ) -> tuple[F64, float]:
