@@ -19,9 +19,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import av
 import cv2
 import numpy as np
+from media import write_frames
 from numpy.typing import NDArray
 
 RGB = NDArray[np.uint8]
@@ -177,17 +177,8 @@ class Clip:
 
 def write_h264(path: Path, frames: Sequence[RGB], fps: int) -> Path:
     """Write RGB frames as an H.264 file (CRF 18, ultrafast, one thread)."""
-    with av.open(str(path), "w") as c:
-        st = c.add_stream("libx264", rate=fps)
-        st.width, st.height, st.pix_fmt = frames[0].shape[1], frames[0].shape[0], "yuv420p"
-        st.options = {"crf": "18", "preset": "ultrafast"}
-        st.thread_count = 1
-        for img in frames:
-            for pkt in st.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
-                c.mux(pkt)
-        for pkt in st.encode():
-            c.mux(pkt)
-    return path
+    return write_frames(path, frames, fps, "libx264", {"crf": "18", "preset": "ultrafast"},
+                        threads=1)
 
 
 # -- the clips ---------------------------------------------------------------------------------

@@ -574,3 +574,22 @@ def make_corrupt_middle(src: str | os.PathLike[str], dst: str | os.PathLike[str]
         data[k] ^= 0xA5
     dst.write_bytes(bytes(data))
     return dst
+
+
+def write_frames(path: str | os.PathLike[str], frames: Sequence[NDArray[np.uint8]], fps: int,
+                 codec: str = "ffv1", options: Mapping[str, str] | None = None,
+                 threads: int | None = None) -> Path:
+    """Encode RGB frames (uint8, (H, W, 3), all one size) as yuv420p ``codec`` at ``fps``."""
+    with av.open(str(path), "w") as c:
+        st = c.add_stream(codec, rate=fps)
+        st.width, st.height, st.pix_fmt = frames[0].shape[1], frames[0].shape[0], "yuv420p"
+        if options:
+            st.options = dict(options)
+        if threads is not None:
+            st.thread_count = threads
+        for img in frames:
+            for pkt in st.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
+                c.mux(pkt)
+        for pkt in st.encode():
+            c.mux(pkt)
+    return Path(path)

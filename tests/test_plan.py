@@ -213,15 +213,9 @@ def test_full_map_measures() -> None:
 
 # -- video ----------------------------------------------------------------------------------
 def _write(path: Path, frames: list[np.ndarray], fps: int = 10) -> Path:
-    with av.open(str(path), "w") as c:
-        st = c.add_stream("ffv1", rate=fps)
-        st.width, st.height, st.pix_fmt = frames[0].shape[1], frames[0].shape[0], "yuv420p"
-        for img in frames:
-            for pkt in st.encode(av.VideoFrame.from_ndarray(img, format="rgb24")):
-                c.mux(pkt)
-        for pkt in st.encode():
-            c.mux(pkt)
-    return path
+    from media import write_frames
+
+    return write_frames(path, frames, fps)
 
 
 def test_cut_between_two_layouts(tmp_path: Path) -> None:
