@@ -36,7 +36,8 @@ _RATIO = re.compile(r"([+-]?\d+)\s*/\s*(\d+)")
 
 def bounded_fraction(text: str, what: str, *, lo: Fraction | int | None = None,
                      hi: Fraction | int | None = None, unit: str = "",
-                     error: type[InvalidArgumentError] = InvalidArgumentError) -> Fraction:
+                     error: type[InvalidArgumentError] = InvalidArgumentError,
+                     max_digits: int = MAX_DIGITS) -> Fraction:
     """Read ``text`` (``2.5``, ``-1e3``, ``1001/30000``) as an exact Fraction in [lo, hi].
 
     Parameters
@@ -52,6 +53,9 @@ def bounded_fraction(text: str, what: str, *, lo: Fraction | int | None = None,
         Unit named in the messages (``"seconds"``).
     error : type
         The exception raised (:class:`~zbvideo.errors.ConfigError` for files).
+    max_digits : int
+        Most significant digits (of a decimal; of each side of a ratio); at most
+        :data:`MAX_DIGITS`.
 
     Raises
     ------
@@ -70,9 +74,9 @@ def bounded_fraction(text: str, what: str, *, lo: Fraction | int | None = None,
         sign, whole, frac, exp = m.group(1), m.group(2), m.group(3) or "", m.group(4)
         digits = (whole + frac).lstrip("0")
         e = int(exp) if exp is not None else 0  # at most MAX_TEXT digits: cheap
-        if len(digits) > MAX_DIGITS:
+        if len(digits) > max_digits:
             raise error(f"{what} {shown} has {len(digits)} significant digits: give at most "
-                        f"{MAX_DIGITS}")
+                        f"{max_digits}")
         if digits:
             # value = 0.DIGITS × 10**magnitude (after the leading zeros are dropped)
             lead = len(whole + frac) - len(digits)
@@ -92,8 +96,8 @@ def bounded_fraction(text: str, what: str, *, lo: Fraction | int | None = None,
         if r is None:
             raise error(f"{what} {shown!r} is not {kind}")
         num, den = r.group(1), r.group(2)
-        if len(num.lstrip("+-").lstrip("0")) > MAX_DIGITS or len(den.lstrip("0")) > MAX_DIGITS:
-            raise error(f"{what} {shown} has over {MAX_DIGITS} digits: give a shorter ratio")
+        if len(num.lstrip("+-").lstrip("0")) > max_digits or len(den.lstrip("0")) > max_digits:
+            raise error(f"{what} {shown} has over {max_digits} digits: give a shorter ratio")
         if int(den) == 0:
             raise error(f"{what} {shown!r} divides by zero: give {kind}")
         value = Fraction(int(num), int(den))

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import shlex
 import stat
 import tempfile
@@ -39,6 +38,7 @@ from zbvideo.errors import ConfigError, InvalidArgumentError
 from zbvideo.geometry.projection import LambdaField
 from zbvideo.geometry.transform import Framing
 from zbvideo.keyframes import Keyframes, LambdaTrack
+from zbvideo.numbers import bounded_fraction, bounded_value
 from zbvideo.warp import Interp
 
 __all__ = ["Key", "StudioSession", "View", "check_save", "json_number", "keyframes_toml",
@@ -55,73 +55,49 @@ MAX_DIRECTIONS = 32
 #: Largest time a request may name, seconds (about 115 days).
 MAX_TIME = 10_000_000
 
-#: A decimal number as the page writes one (at most 30 digits, a 3-digit exponent).
-_DECIMAL = re.compile(r"[+-]?(?=\.?\d)\d{0,30}(?:\.\d{0,30})?(?:[eE][+-]?\d{1,3})?")
-#: A ratio of whole numbers (``1001/30000``).
-_RATIO = re.compile(r"(\d{1,18})/(\d{1,18})")
+#: Most significant digits of a number in a request (of each side of a ratio).
+_MAX_DIGITS = 30
 
 
 def parse_number(text: str, name: str, lo: float, hi: float, exact: bool = False
                  ) -> float | Fraction:
-    """A number from request text, its size bounded before any exact arithmetic.
+    """A number from request text, its size bounded before any exact arithmetic
+    (:func:`zbvideo.numbers.bounded_fraction`, the project's one reader of user numbers).
 
     Parameters
     ----------
     text : str
-        ``2.5``, ``-1e-3`` (at most 30 digits each side of the point and a 3-digit
-        exponent) or, with ``exact``, a ratio ``1001/30000``.
+        ``2.5``, ``-1e-3`` (at most 30 significant digits) or, with ``exact``, a ratio
+        ``1001/30000``.
     name : str
         The parameter's name (for the message).
     lo, hi : float
         The allowed range.
     exact : bool
-        Return a :class:`~fractions.Fraction` (made only once the value is known to be
-        in range) instead of a float.
+        Return a :class:`~fractions.Fraction` instead of a float.
 
     Raises
     ------
     InvalidArgumentError
         Not such a number, not finite, or out of range (one line naming it).
     """
-    shown = text if len(text) <= 40 else text[:37] + "..."
-    m = _RATIO.fullmatch(text) if exact else None
-    if m is not None:
-        num, den = int(m.group(1)), int(m.group(2))
-        if den == 0:
-            raise InvalidArgumentError(f"{name} {shown!r} divides by zero")
-        value: float | Fraction = Fraction(num, den)
-    elif _DECIMAL.fullmatch(text):
-        v = float(text)
-        if not math.isfinite(v):
-            raise InvalidArgumentError(f"{name} {shown!r} is outside [{lo:g}, {hi:g}]")
-        value = v
-    else:
-        raise InvalidArgumentError(f"{name} {shown!r} is not a number (decimal, at most 30 "
-                                   "digits and a 3-digit exponent"
-                                   + (", or N/D)" if exact else ")"))
-    if not lo <= value <= hi:
-        raise InvalidArgumentError(f"{name} {shown!r} is outside [{lo:g}, {hi:g}]")
-    if exact and not isinstance(value, Fraction):
-        value = Fraction(text)  # in range, at most 63 digits: cheap
-    return value
+    if not exact and "/" in text:
+        raise InvalidArgumentError(f"{name} {text[:40]!r} is not a number (a decimal)")
+    value = bounded_fraction(text, name, lo=Fraction(lo), hi=Fraction(hi),
+                             max_digits=_MAX_DIGITS)
+    return value if exact else float(value)
 
 
 def json_number(value: Any, name: str, lo: float, hi: float) -> float:
-    """A number from a JSON body (int or float, not bool), checked before conversion.
+    """A number from a JSON body (int or float, not bool), checked before conversion
+    (:func:`zbvideo.numbers.bounded_value`).
 
     Raises
     ------
     InvalidArgumentError
         Not a number, not finite, or out of range (e.g. a 400-digit integer).
     """
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InvalidArgumentError(f"{name} must be a number")
-    if isinstance(value, int) and not -(10**15) <= value <= 10**15:
-        raise InvalidArgumentError(f"{name} is outside [{lo:g}, {hi:g}]")
-    v = float(value)
-    if not (math.isfinite(v) and lo <= v <= hi):
-        raise InvalidArgumentError(f"{name} {v!r} is outside [{lo:g}, {hi:g}]")
-    return v
+    return float(bounded_value(value, name, lo=Fraction(lo), hi=Fraction(hi)))
 
 
 @dataclass(frozen=True)
