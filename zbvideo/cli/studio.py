@@ -75,11 +75,6 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--port {args.port} is not a port number (0 to 65535)")
     if args.overwrite and args.save is None and args.save_preset is None:
         raise InvalidArgumentError("--overwrite is for --save: give --save FILE.toml too")
-    from zbvideo.io.output import check_name_length
-
-    for flag, path in (("--save", args.save), ("--save-preset", args.save_preset)):
-        if path is not None:
-            check_name_length(path, flag)
     session = open_studio(args.input, settings_from_args(args), save=args.save,
                           overwrite=args.overwrite, preset=args.save_preset,
                           flags=_flags(args))

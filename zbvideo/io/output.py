@@ -19,9 +19,21 @@ from pathlib import Path
 
 from zbvideo.errors import InputFileError, InvalidArgumentError, OutputFileError
 
-__all__ = ["NAME_MAX", "TEMP_MARKER", "atomic_output", "check_container", "check_input",
-           "check_name_length", "check_output", "display_name", "fsync_dir", "output_format",
-           "remove_stale_parts", "temp_pattern"]
+__all__ = [
+    "NAME_MAX",
+    "TEMP_MARKER",
+    "atomic_output",
+    "check_container",
+    "check_input",
+    "check_name_length",
+    "check_output",
+    "display_name",
+    "fsync_dir",
+    "is_input",
+    "output_format",
+    "remove_stale_parts",
+    "temp_pattern",
+]
 
 #: Longest file name (one path component) most filesystems take, in bytes.
 NAME_MAX = 255
@@ -103,6 +115,19 @@ def check_input(path: str | os.PathLike[str]) -> Path:
     return p
 
 
+def is_input(path: Path, inputs: list[Path] | tuple[Path, ...]) -> bool:
+    """True when ``path`` is one of ``inputs``: the same path, a symbolic link to it or a
+    hard link of it."""
+    for inp in inputs:
+        same = path.resolve() == inp.resolve()
+        if not same and path.exists():
+            with contextlib.suppress(OSError):
+                same = os.path.samefile(path, inp)
+        if same:
+            return True
+    return False
+
+
 def check_output(
     output: str | os.PathLike[str],
     inputs: list[Path] | tuple[Path, ...] = (),
@@ -128,16 +153,9 @@ def check_output(
         :data:`NAME_MAX` bytes.
     """
     out = check_name_length(output)
-    for inp in inputs:
-        same = out.resolve() == inp.resolve()
-        if not same and out.exists():
-            with contextlib.suppress(OSError):
-                same = os.path.samefile(out, inp)
-        if same:
-            raise OutputFileError(
-                "the output is the input file; give another output path "
-                "(zbvideo never overwrites its input)"
-            , filename=out)
+    if is_input(out, inputs):
+        raise OutputFileError("the output is the input file; give another output path "
+                              "(zbvideo never overwrites its input)", filename=out)
     if out.is_dir():
         raise OutputFileError("is a directory; give a file name", filename=out)
     if out.exists() and not overwrite:

@@ -682,9 +682,13 @@ def check_save(save: str | Path, src: Path, overwrite: bool = False,
     ------
     InvalidArgumentError
         The name holds control characters or cannot be written as UTF-8, the path
-        names the input, a directory or anything but a regular file, it exists without
-        ``overwrite``, or its directory does not exist.
+        names the input (or a link to it), a directory or anything but a regular file, it
+        exists without ``overwrite``, or its directory does not exist.
+    OutputFileError
+        A name on the path is over 255 bytes.
     """
+    from zbvideo.io.output import check_name_length, is_input
+
     name = os.fspath(save)
     example = "keys.toml" if flag == "--save" else "preset.toml"
     bad = next((c for c in name if unicodedata.category(c) in ("Cc", "Cs", "Zl", "Zp")),
@@ -694,8 +698,8 @@ def check_save(save: str | Path, src: Path, overwrite: bool = False,
             f"the control character {bad!r}"
         raise InvalidArgumentError(f"{flag} {ascii(name)[1:-1][:80]}: the name holds {what}; "
                                    f"give a plain file name such as {example}")
-    p = Path(save)
-    if os.path.lexists(p) and p.exists() and p.resolve() == src.resolve():
+    p = check_name_length(save, flag)
+    if is_input(p, [src]):
         raise InvalidArgumentError(f"{flag} names the input: give another file", filename=p)
     if p.is_dir():
         raise InvalidArgumentError(f"{flag} names a directory: give a file name such as "
